@@ -1,0 +1,34 @@
+# Everything a fresh machine (Python >= 3.11, pip, make, git) needs: `make bench`, `make test`.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: bench test lint format benchmark reference clean
+
+$(STAMP): pyproject.toml constraints.txt
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test]'
+	touch $(STAMP)
+
+bench: $(STAMP)  ## the default benchmark suite -> reports/latest/
+	$(BIN)/ikbench run
+
+test: $(STAMP)  ## lint, format check and the test suite (benchmarks run once each as smoke tests)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/python -m pytest
+
+benchmark: $(STAMP)  ## pytest-benchmark timing runs
+	$(BIN)/python -m pytest tests/benchmarks --benchmark-only
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+format: $(STAMP)
+	$(BIN)/ruff format .
+	$(BIN)/ruff check --fix .
+
+clean:
+	rm -rf $(VENV) reports/latest .pytest_cache .ruff_cache

@@ -1,0 +1,131 @@
+"""The ``ikbench`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from bench.defaults import default_method_specs
+from bench.metadata import run_metadata, write_metadata
+from bench.runner import results_frame, run, write_results
+from bench.table2 import alpha_sweep, format_iterations, format_table2, table2
+from methods.base import Parameter
+from methods.registry import parse_method_spec, registered_methods
+from problems import DEFAULT_SUITES, SUITES, build_suite
+from problems.exceptions import IkBenchError
+
+DEFAULT_OUT = Path("reports/latest")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="ikbench", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=False)
+
+    run_p = sub.add_parser("run", help="run methods on problem suites and write results.csv")
+    run_p.add_argument(
+        "--suite",
+        action="append",
+        default=None,
+        help=f"suite to run (repeatable); default: {', '.join(DEFAULT_SUITES)}",
+    )
+    run_p.add_argument(
+        "--method",
+        action="append",
+        default=None,
+        metavar="SPEC",
+        help="method variant 'name' or 'name:key=value,...' (repeatable); default: per suite",
+    )
+    run_p.add_argument("--count", type=int, default=None, help="problems per generated suite")
+    run_p.add_argument("--seed", type=int, default=None, help="seed of generated suites")
+    run_p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory")
+    run_p.add_argument("--quiet", action="store_true", help="no progress bar, no tables")
+
+    sub.add_parser("list", help="list methods with their parameters, and suites")
+    speed_p = sub.add_parser("speed", help="time per iteration against the Pinocchio floor")
+    speed_p.add_argument("--method", action="append", default=None, metavar="SPEC")
+    speed_p.add_argument("--repeat", type=int, default=5)
+    return parser
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    suites = args.suite or list(DEFAULT_SUITES)
+    problems = []
+    for suite in suites:
+        problems += [(suite, p) for p in build_suite(suite, args.count, args.seed)]
+    solves = []
+    for suite in suites:
+        specs = args.method or list(default_method_specs(suite))
+        variants = [parse_method_spec(spec) for spec in specs]
+        chosen = [pair for pair in problems if pair[0] == suite]
+        solves += run(chosen, variants, quiet=args.quiet, description=suite)
+    frame = results_frame(solves)
+    path = write_results(frame, args.out)
+    write_metadata(args.out, run_metadata(suites=suites, seed=args.seed, count=args.count))
+    if not args.quiet:
+        print(f"wrote {path} ({len(frame)} solves)")
+        if "paper" in suites:
+            print_paper_tables(frame)
+    return 0
+
+
+def print_paper_tables(frame) -> None:
+    """Table 2 side by side with the paper, the alpha sweep, and the singular test."""
+    print("\nTable 2: iterations until V1 < 0.1 (paper vs ours; n/c = not converged in the cap)")
+    print(format_table2(table2(frame)))
+    print("\nMultiplier method, iterations vs alpha (n/c = not converged within the cap)")
+    print(alpha_sweep(frame).map(format_iterations).to_string())
+    singular = frame[frame["problem_id"] == "paper/singular"]
+    if not singular.empty:
+        print("\nSingular test (Eq. 42-43): final V1 vs the true minimum V1* (mm^2)")
+        shown = singular[["method_label", "iterations", "energy_l0", "energy_ref_l0"]].copy()
+        shown["V1/V1*"] = shown["energy_l0"] / shown["energy_ref_l0"]
+        print(
+            shown.rename(columns={"energy_l0": "V1", "energy_ref_l0": "V1*"}).to_string(index=False)
+        )
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    print("Methods:")
+    for name, cls in registered_methods().items():
+        print(f"  {name}")
+        for key, spec in dict(getattr(cls, "parameters", {}) or {}).items():
+            if isinstance(spec, Parameter):
+                choices = f" (one of {', '.join(map(str, spec.choices))})" if spec.choices else ""
+                print(f"      {key} = {spec.default!r}: {spec.description}{choices}")
+            else:
+                print(f"      {key} = {spec!r}")
+    print("Suites:")
+    for name, suite in SUITES.items():
+        print(f"  {name}: {suite.description}")
+    return 0
+
+
+def cmd_speed(args: argparse.Namespace) -> int:
+    from bench.speed import format_speed_table, measure_speed
+
+    specs = args.method or ["spring_zeta"]
+    print(
+        format_speed_table(measure_speed([parse_method_spec(s) for s in specs], repeat=args.repeat))
+    )
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "list": cmd_list, "speed": cmd_speed}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        args = parser.parse_args(["run", *(argv or [])])
+    try:
+        return COMMANDS[args.command](args)
+    except IkBenchError as exc:
+        print(f"ikbench: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

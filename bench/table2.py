@@ -1,0 +1,132 @@
+"""The paper's Table 2 (iterations to V1 < 0.1), published numbers beside ours."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from methods.registry import parse_method_spec
+
+PAPER_TESTS = ("test1", "test2", "test3", "test4")
+TABLE2_ALPHAS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
+
+# Table 2 of Sekiguchi & Takesue (2020), decoded from the seed text. The per-test values for
+# alpha = 0.7 are lost in the text extraction (each row has one number fewer than the
+# header; the column sums match the printed averages for alpha = 0.2 ... 0.6 in order), so
+# only their average, 83.5, is known.
+PUBLISHED_PROPOSED = {"test1": 31, "test2": 21, "test3": 15, "test4": 15, "average": 20.5}
+PUBLISHED_MULTIPLIER: dict[float, dict[str, float]] = {
+    0.2: {"test1": 64, "test2": 41, "test3": 58, "test4": 63, "average": 56.5},
+    0.3: {"test1": 40, "test2": 58, "test3": 39, "test4": 45, "average": 45.5},
+    0.4: {"test1": 29, "test2": 66, "test3": 32, "test4": 34, "average": 40.25},
+    0.5: {"test1": 26, "test2": 77, "test3": 35, "test4": 28, "average": 41.5},
+    0.6: {"test1": 28, "test2": 90, "test3": 72, "test4": 35, "average": 56.25},
+    0.7: {
+        "test1": math.nan,
+        "test2": math.nan,
+        "test3": math.nan,
+        "test4": math.nan,
+        "average": 83.5,
+    },
+}
+ROW_NAMES = (*PAPER_TESTS, "average")
+
+
+def _params(text: str) -> dict[str, str]:
+    return dict(item.split("=", 1) for item in str(text).split(";") if "=" in item)
+
+
+def _default_params(method: str) -> dict[str, str]:
+    return _params(parse_method_spec(method).params_string)
+
+
+def paper_rows(results: pd.DataFrame) -> pd.DataFrame:
+    """Rows of the four paper tests, with a ``test`` column."""
+    rows = results[results["problem_id"].isin([f"paper/{t}" for t in PAPER_TESTS])].copy()
+    rows["test"] = rows["problem_id"].str.split("/").str[1]
+    return rows
+
+
+def _iterations_by_test(rows: pd.DataFrame) -> dict[str, float]:
+    """Iterations per test; NaN where the solve did not converge (or is missing)."""
+    out: dict[str, float] = {}
+    for test in PAPER_TESTS:
+        match = rows[rows["test"] == test]
+        if match.empty or match.iloc[0]["status"] != "converged":
+            out[test] = math.nan
+        else:
+            out[test] = float(match.iloc[0]["iterations"])
+    values = [out[t] for t in PAPER_TESTS]
+    out["average"] = float(np.mean(values)) if not any(math.isnan(v) for v in values) else math.nan
+    return out
+
+
+def select_variant(rows: pd.DataFrame, method: str, **params: float) -> pd.DataFrame:
+    """Rows of ``method`` whose parameters are the defaults except ``params``."""
+    wanted = _default_params(method)
+    chosen = rows[rows["method"] == method]
+    keep = []
+    for text in chosen["params"]:
+        got = _params(text)
+        ok = all(got.get(k) == v for k, v in wanted.items() if k not in params)
+        ok = ok and all(math.isclose(float(got.get(k, "nan")), v) for k, v in params.items())
+        keep.append(ok)
+    return chosen[np.array(keep, dtype=bool)] if len(chosen) else chosen
+
+
+def table2(results: pd.DataFrame, alphas: tuple[float, ...] = TABLE2_ALPHAS) -> pd.DataFrame:
+    """Table 2 with a (method, source) column index: source is ``paper``, ``ours``, ``diff``.
+
+    ``ours`` is NaN where our solve did not converge within the cap; ``diff`` = ours - paper.
+    """
+    rows = paper_rows(results)
+    columns: dict[tuple[str, str], dict[str, float]] = {}
+
+    def add(label: str, published: dict[str, float], ours: dict[str, float]) -> None:
+        columns[(label, "paper")] = published
+        columns[(label, "ours")] = ours
+        columns[(label, "diff")] = {k: ours[k] - published[k] for k in ROW_NAMES}
+
+    add("proposed", PUBLISHED_PROPOSED, _iterations_by_test(select_variant(rows, "spring_zeta")))
+    for alpha in alphas:
+        published = PUBLISHED_MULTIPLIER.get(alpha, dict.fromkeys(ROW_NAMES, math.nan))
+        ours = _iterations_by_test(select_variant(rows, "multiplier", alpha=alpha))
+        add(f"alpha={alpha:g}", published, ours)
+    frame = pd.DataFrame(columns, index=list(ROW_NAMES))
+    frame.columns = pd.MultiIndex.from_tuples(frame.columns, names=["method", "source"])
+    return frame
+
+
+def alpha_sweep(results: pd.DataFrame) -> pd.DataFrame:
+    """Multiplier iterations per test for every alpha present (the robustness claim)."""
+    rows = paper_rows(results)
+    multiplier = rows[rows["method"] == "multiplier"]
+    alphas = sorted({float(_params(p)["alpha"]) for p in multiplier["params"]})
+    data = {
+        f"alpha={a:g}": _iterations_by_test(select_variant(rows, "multiplier", alpha=a))
+        for a in alphas
+    }
+    return pd.DataFrame(data, index=list(ROW_NAMES))
+
+
+def format_iterations(value: float) -> str:
+    """Integer counts as integers, averages with two decimals, non-converged as ``n/c``."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/c"
+    return f"{value:.0f}" if float(value).is_integer() else f"{value:.2f}"
+
+
+def format_table2(frame: pd.DataFrame) -> str:
+    """Plain-text rendering for the terminal (``-`` where the paper gives no number)."""
+    shown = frame.copy()
+    for column in shown.columns:
+        source = column[1]
+        shown[column] = [
+            ("-" if source != "ours" and math.isnan(v) else format_iterations(v))
+            if source != "diff"
+            else ("" if math.isnan(v) else f"{v:+.2f}".rstrip("0").rstrip("."))
+            for v in frame[column]
+        ]
+    return shown.to_string()

@@ -1,0 +1,168 @@
+"""The method protocol, declared parameters, and the shared iteration driver.
+
+The only contract for a method (built-in or plugin) is :class:`MethodProtocol`: a ``name``,
+a ``parameters`` mapping of declared parameters with defaults, a constructor taking those
+parameters as keyword arguments, and ``solve(problem) -> Result``. :class:`Method` and
+:func:`iterate` make that easy but are not required.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+from problems import Problem, Result, Status, TaskStack
+from problems.exceptions import IkBenchError
+
+
+class MethodParameterError(IkBenchError, ValueError):
+    """A method was given an unknown parameter or a value of the wrong kind."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A declared method parameter.
+
+    Attributes:
+        default: Default value; its type is the parameter's type.
+        description: One line, with the unit where there is one.
+        choices: Allowed values, if the parameter is categorical.
+    """
+
+    default: Any
+    description: str = ""
+    choices: tuple[Any, ...] | None = None
+
+
+@runtime_checkable
+class MethodProtocol(Protocol):
+    """What the harness needs from a method."""
+
+    name: str
+    parameters: Mapping[str, Any]
+
+    def solve(self, problem: Problem) -> Result: ...
+
+
+def declared_defaults(method_cls: Any) -> dict[str, Any]:
+    """Defaults of a method's declared parameters (``Parameter`` objects or bare values)."""
+    return {
+        key: value.default if isinstance(value, Parameter) else value
+        for key, value in dict(getattr(method_cls, "parameters", {}) or {}).items()
+    }
+
+
+def resolve_parameters(method_cls: Any, overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """Declared defaults updated with ``overrides``; unknown names and bad choices raise."""
+    params = declared_defaults(method_cls)
+    unknown = sorted(set(overrides) - set(params))
+    if unknown:
+        raise MethodParameterError(
+            f"method {method_cls.name!r} has no parameter {', '.join(unknown)}; "
+            f"declared: {', '.join(params) or 'none'}"
+        )
+    params.update(overrides)
+    for key, spec in dict(getattr(method_cls, "parameters", {}) or {}).items():
+        if (
+            isinstance(spec, Parameter)
+            and spec.choices is not None
+            and params[key] not in spec.choices
+        ):
+            raise MethodParameterError(
+                f"method {method_cls.name!r}: {key}={params[key]!r} is not one of {spec.choices}"
+            )
+    return params
+
+
+class Method:
+    """Optional base class: stores resolved parameters in ``self.params``.
+
+    Subclasses set ``name`` and ``parameters`` and implement :meth:`solve`.
+    """
+
+    name: ClassVar[str] = ""
+    parameters: ClassVar[Mapping[str, Parameter]] = {}
+
+    def __init__(self, **overrides: Any) -> None:
+        self.params = resolve_parameters(type(self), overrides)
+
+    def solve(self, problem: Problem) -> Result:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+StepFunction = Callable[[TaskStack, np.ndarray, int], np.ndarray]
+
+
+def iterate(
+    problem: Problem,
+    step: StepFunction,
+    *,
+    stack: TaskStack | None = None,
+    clamp_to_limits: bool = True,
+    info: dict[str, Any] | None = None,
+) -> Result:
+    """Run the common iteration loop under the problem's stopping rule.
+
+    At each k: one Pinocchio pass at q_k, unscaled level energies into the trace, then stop
+    if the rule holds (``converged``), if k reached the cap (``max_iter``) or if the energy is
+    not finite (``diverged``); otherwise ``q_{k+1} = q_k + step(stack, level_energy, k)``.
+
+    Joint limits (Section 6.2), when ``clamp_to_limits`` and the robot has them: a joint
+    that passes its limit is set to the limit, and its Jacobian column is zeroed on the next
+    step, so that step does not move it.
+
+    Returns:
+        A :class:`Result` whose ``iterations`` is the number of updates applied.
+    """
+    stack = stack or TaskStack(problem)
+    robot = problem.robot
+    rule = problem.stopping
+    max_iter = problem.max_iter
+    q = np.array(problem.q0, dtype=float)
+    trace = np.empty((max_iter + 1, problem.n_levels))
+    use_limits = clamp_to_limits and robot.has_limits
+    lower, upper = robot.lower_limits, robot.upper_limits
+    clamped = np.zeros(robot.nq, dtype=bool)
+    needs_errors = rule.position_tol is not None or rule.orientation_tol_deg is not None
+    energy_tol = rule.energy_tol
+    rule_levels = list(rule.levels)
+    status = Status.MAX_ITER
+    k = 0
+    for k in range(max_iter + 1):
+        stack.update(q)
+        energy = stack.level_energy()
+        trace[k] = energy
+        if not np.isfinite(energy).all():
+            status = Status.DIVERGED
+            break
+        if needs_errors:
+            position, orientation = stack.target_errors()
+            if rule.is_met(energy, position, orientation, stack.target_level):
+                status = Status.CONVERGED
+                break
+        elif all(energy[level] < energy_tol for level in rule_levels):
+            status = Status.CONVERGED
+            break
+        if k == max_iter:
+            break
+        if use_limits and clamped.any():
+            stack.J[:, clamped] = 0.0
+        q += step(stack, energy, k)
+        if use_limits:
+            np.logical_or(q < lower, q > upper, out=clamped)
+            np.clip(q, lower, upper, out=q)
+        if not np.isfinite(q).all():
+            status = Status.DIVERGED
+            k += 1
+            trace[k] = np.nan  # q_k exists but cannot be evaluated
+            break
+    return Result(
+        q=q,
+        status=status,
+        iterations=k,
+        level_energy_trace=trace[: k + 1].copy(),
+        info=info if info is not None else {},
+    )

@@ -1,0 +1,74 @@
+"""``multiplier``: Sugihara's Hestenes-Powell multiplier method (Section 5.1, Eq. 31-32, 41).
+
+Table 1's step (Eq. 26-27, unscaled K) with the error of the high-priority targets
+replaced by ``e'_1 = e_1 + lambda_k`` (Eq. 31) and the multiplier updated by
+``lambda_{k+1} = lambda_k + alpha e_1(q_k)``, ``lambda_0 = 0`` (Eq. 41; alpha = 1 is Eq. 32).
+V_k in D_k is the energy of e'. The stopping rule uses the true e_1.
+
+Orientation part of lambda: angle-axis vectors are not added. Each full-pose target keeps
+a rotation Lambda_k (Lambda_0 = I), and
+
+* ``e'_rot = log3(Lambda_k  R_d R(q_k)^T)`` -- Lambda shifts the desired rotation in the
+  world frame, ``R_d' = Lambda_k R_d``, just as lambda_pos shifts the desired position;
+* ``Lambda_{k+1} = exp3(alpha e_rot(q_k)) Lambda_k`` -- the new increment is composed on the
+  left (world frame), the order in which the error rotation ``R_d R^T`` itself acts.
+
+To first order both reduce to the vector sums of Eq. 31-32. With three or more levels every
+level except the lowest carries a multiplier (each pushed towards its own zero error); this
+is our generalization, the paper has two levels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from methods.base import Method, Parameter, iterate
+from methods.spring import DampedSpringStep, resolve_delta
+from problems import Problem, Result, TaskStack
+
+
+class Multiplier(Method):
+    """Sugihara's multiplier method with the alpha of Eq. 41."""
+
+    name = "multiplier"
+    parameters = {
+        "alpha": Parameter(0.4, "multiplier gain alpha of Eq. 41 (Eq. 32 is alpha = 1)"),
+        "delta": Parameter(
+            "problem", "damping delta of Eq. 26 in energy units; 'problem' = Eq. 38 value"
+        ),
+    }
+
+    def solve(self, problem: Problem) -> Result:
+        alpha = float(self.params["alpha"])
+        stack = TaskStack(problem)
+        delta = resolve_delta(self.params["delta"], problem)
+        damped_step = DampedSpringStep(stack.n_rows, problem.robot.nq, delta)
+        lowest = problem.n_levels - 1
+        constrained = [
+            (i, stack.row_start[i], t.rotation)
+            for i, t in enumerate(problem.targets)
+            if t.level < lowest or problem.n_levels == 1
+        ]
+        lambda_pos = [np.zeros(3) for _ in constrained]
+        lambda_rot = [np.eye(3) for _ in constrained]
+        e_prime = np.empty(stack.n_rows)
+        spring = stack.spring
+
+        def step(stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
+            e = stack.e
+            e_prime[:] = e
+            for j, (i, s, desired) in enumerate(constrained):
+                e_prime[s : s + 3] += lambda_pos[j]
+                if desired is not None:
+                    frame_rotation = stack.frame_rotations[i]
+                    e_prime[s + 3 : s + 6] = pin.log3(lambda_rot[j] @ desired @ frame_rotation.T)
+            energy = 0.5 * float(np.dot(spring * e_prime, e_prime))
+            delta_q = damped_step(stack.J, spring, e_prime, energy)
+            for j, (_, s, desired) in enumerate(constrained):
+                lambda_pos[j] += alpha * e[s : s + 3]
+                if desired is not None:
+                    lambda_rot[j] = pin.exp3(alpha * e[s + 3 : s + 6]) @ lambda_rot[j]
+            return delta_q
+
+        return iterate(problem, step, stack=stack, info={"delta": delta})

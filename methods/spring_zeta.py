@@ -1,0 +1,96 @@
+"""``spring_zeta``: the proposed prioritized method (Section 5.2, Eq. 33-34).
+
+The step is Table 1's (Eq. 26-27) with the spring matrix replaced by
+``K_k = diag(K_1, zeta_k K_2)`` (Eq. 33): the springs of lower-priority targets are shrunk
+by zeta_k, which decreases whenever the (scaled) energy stalls (Eq. 34). Exact semantics:
+
+1. At q_k compute e_k, J_k; ``V_k = 1/2 e_k^T K_k e_k`` with the current zeta_k.
+2. Step with that K_k and ``D_k = J_k^T K_k J_k + (V_k / 2 + delta) I``.
+3. ``zeta_{k+1} = max(zeta_k - decrement * zeta_0, 0)`` if ``V_k >= ratio * V_{k-1}``
+   (k >= 1), else ``zeta_{k+1} = zeta_k``. Paper values: zeta_0 = 1, decrement = 1/4,
+   ratio = 0.99.
+
+Three or more levels (Appendix 2 gives only the stacking): with ``level_scaling =
+"uniform"`` (default) every level below the top is scaled by the same zeta_k, as the
+two-level Eq. 33 reads; with ``"geometric"`` level l is scaled by zeta_k ** l, so lower
+levels fade faster than higher ones while zeta decreases. Both reduce to Eq. 33 for two
+levels. The stopping rule is always evaluated on the unscaled energies.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from methods.base import Method, Parameter, iterate
+from methods.spring import DampedSpringStep, resolve_delta
+from problems import Problem, Result, TaskStack
+
+
+def next_zeta(
+    zeta: float,
+    energy: float,
+    previous_energy: float | None,
+    zeta0: float,
+    decrement: float,
+    ratio: float,
+) -> float:
+    """Eq. 34: shrink zeta by ``decrement * zeta0`` when the energy fell by less than 1 - ratio."""
+    if previous_energy is not None and energy >= ratio * previous_energy:
+        return max(zeta - decrement * zeta0, 0.0)
+    return zeta
+
+
+def level_scales(zeta: float, n_levels: int, scaling: str, out: np.ndarray) -> np.ndarray:
+    """Spring scale of each level: 1 for the top level, zeta (or zeta**l) below it."""
+    out[0] = 1.0
+    for level in range(1, n_levels):
+        out[level] = zeta if scaling == "uniform" else zeta**level
+    return out
+
+
+class SpringZeta(Method):
+    """Virtual springs with zeta-shrunk low-priority springs (Eq. 26, 27, 33, 34)."""
+
+    name = "spring_zeta"
+    parameters = {
+        "zeta0": Parameter(1.0, "initial spring scale zeta_0 of the lower levels (Eq. 34)"),
+        "decrement": Parameter(0.25, "zeta decrement per stall, as a fraction of zeta_0 (Eq. 34)"),
+        "ratio": Parameter(0.99, "stall test V_k >= ratio * V_{k-1} (Eq. 34)"),
+        "delta": Parameter(
+            "problem", "damping delta of Eq. 26 in energy units; 'problem' = Eq. 38 value"
+        ),
+        "level_scaling": Parameter(
+            "uniform", "how zeta scales levels >= 1 with 3+ levels", ("uniform", "geometric")
+        ),
+    }
+
+    def solve(self, problem: Problem) -> Result:
+        zeta0 = float(self.params["zeta0"])
+        decrement = float(self.params["decrement"])
+        ratio = float(self.params["ratio"])
+        scaling = self.params["level_scaling"]
+        stack = TaskStack(problem)
+        delta = resolve_delta(self.params["delta"], problem)
+        damped_step = DampedSpringStep(stack.n_rows, problem.robot.nq, delta)
+        n_levels = problem.n_levels
+        row_level = stack.row_level
+        scales = np.ones(n_levels)
+        scaled_spring = stack.spring.copy()
+        state = {"zeta": zeta0, "previous": None}
+        zeta_trace: list[float] = []
+
+        def step(stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
+            zeta = state["zeta"]
+            zeta_trace.append(zeta)
+            level_scales(zeta, n_levels, scaling, scales)
+            energy = float(level_energy @ scales)  # V_k with K_k (Eq. 20, 33)
+            np.multiply(stack.spring, scales[row_level], out=scaled_spring)
+            delta_q = damped_step(stack.J, scaled_spring, stack.e, energy)
+            state["zeta"] = next_zeta(zeta, energy, state["previous"], zeta0, decrement, ratio)
+            state["previous"] = energy
+            return delta_q
+
+        result = iterate(problem, step, stack=stack, info={"delta": delta})
+        result.info["final_zeta"] = state["zeta"]
+        result.info["zeta_trace"] = np.array(zeta_trace)
+        return result

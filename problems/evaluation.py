@@ -1,0 +1,68 @@
+"""The common evaluator: one verdict on a final configuration, whoever computed it."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from problems.kinematics import TaskStack
+from problems.problem import Problem
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Errors of a configuration, measured afresh with Pinocchio.
+
+    Attributes:
+        finite: Whether q is finite (if not, every error is NaN).
+        converged: Whether the problem's stopping rule holds at q.
+        level_energy: Unscaled spring energy of each level (Eq. 20), energy unit.
+        target_position_error: Position error norm per target, robot length unit.
+        target_orientation_error_deg: Orientation error angle per target, degrees
+            (0 for position-only targets).
+        limit_violation: Largest excursion beyond a joint limit, rad or length unit (0 if
+            inside the limits or unlimited).
+        q_distance: ||q - q0||_2, rad.
+    """
+
+    finite: bool
+    converged: bool
+    level_energy: np.ndarray
+    target_position_error: np.ndarray
+    target_orientation_error_deg: np.ndarray
+    limit_violation: float
+    q_distance: float
+
+    def level_max(self, errors: np.ndarray, target_level: np.ndarray, level: int) -> float:
+        """Largest of ``errors`` over the targets of ``level``."""
+        values = errors[target_level == level]
+        return float(values.max()) if values.size else math.nan
+
+
+def evaluate(problem: Problem, q: np.ndarray) -> Evaluation:
+    """Evaluate configuration ``q`` against ``problem`` (fresh Pinocchio data)."""
+    q = np.asarray(q, dtype=float)
+    n_targets = len(problem.targets)
+    if q.shape != (problem.robot.nq,) or not np.all(np.isfinite(q)):
+        nan_levels = np.full(problem.n_levels, np.nan)
+        nan_targets = np.full(n_targets, np.nan)
+        return Evaluation(False, False, nan_levels, nan_targets, nan_targets, math.nan, math.nan)
+    stack = TaskStack(problem)
+    stack.update(q)
+    level_energy = stack.level_energy()
+    position, orientation_rad = stack.target_errors()
+    converged = problem.stopping.is_met(level_energy, position, orientation_rad, stack.target_level)
+    robot = problem.robot
+    excess = np.maximum(robot.lower_limits - q, q - robot.upper_limits)
+    violation = float(max(0.0, np.max(excess, initial=0.0)))
+    return Evaluation(
+        finite=True,
+        converged=bool(converged),
+        level_energy=level_energy,
+        target_position_error=position,
+        target_orientation_error_deg=np.degrees(orientation_rad),
+        limit_violation=violation,
+        q_distance=float(np.linalg.norm(q - problem.q0)),
+    )

@@ -1,0 +1,54 @@
+"""What a method returns, and what the common evaluator says about it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
+
+import numpy as np
+
+
+class Status(StrEnum):
+    """Why a solve ended.
+
+    A method reports ``CONVERGED`` when the problem's stopping rule held on its own
+    iterate, but the harness overrides the status with the common evaluator's verdict.
+    """
+
+    CONVERGED = "converged"
+    MAX_ITER = "max_iter"
+    DIVERGED = "diverged"
+    ERROR = "error"
+    TIMEOUT = "timeout"
+    UNVERIFIED = "unverified"  # the method claimed convergence; the evaluator disagreed
+
+
+@dataclass
+class Result:
+    """Outcome of one solve.
+
+    Attributes:
+        q: Final configuration, shape (nq,).
+        status: Termination reason reported by the method.
+        iterations: Number of configuration updates applied.
+        level_energy_trace: Unscaled spring energy of each level at q_0 ... q_iterations,
+            shape (iterations + 1, n_levels), problem energy unit. The total energy V of
+            Eq. 20 is the row sum.
+        message: Human-readable detail (the exception text for ``ERROR``).
+        info: Method-specific values worth reporting (e.g. the final zeta).
+        wall_time_s: Wall time of ``solve`` in seconds, set by the harness.
+    """
+
+    q: np.ndarray
+    status: Status
+    iterations: int
+    level_energy_trace: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    message: str = ""
+    info: dict[str, Any] = field(default_factory=dict)
+    wall_time_s: float = float("nan")
+
+    @property
+    def energy_trace(self) -> np.ndarray:
+        """Total spring energy V_k (Eq. 20) at each evaluated configuration."""
+        return self.level_energy_trace.sum(axis=1)

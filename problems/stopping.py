@@ -1,0 +1,98 @@
+"""The stopping rule shared by every method and by the common evaluator."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from problems.exceptions import ProblemDefinitionError
+
+
+@dataclass(frozen=True)
+class StoppingRule:
+    """When a solve counts as converged.
+
+    Every criterion that is not ``None`` must hold on every level in ``levels``. The paper's
+    rule (Section 6.1) is ``StoppingRule(energy_tol=0.1, levels=(0,))``: V1 < 0.1, where V1
+    is Eq. 20 restricted to the highest level with the unscaled springs.
+
+    Attributes:
+        energy_tol: Upper bound (strict) on each level's spring energy, in the problem's
+            energy unit (spring constant x squared length unit).
+        position_tol: Upper bound (inclusive) on every target position error of the levels,
+            in the robot's length unit.
+        orientation_tol_deg: Upper bound (inclusive) on every target orientation error of the
+            levels, in degrees.
+        levels: Priority levels the rule applies to (0 = highest).
+    """
+
+    energy_tol: float | None = 0.1
+    position_tol: float | None = None
+    orientation_tol_deg: float | None = None
+    levels: tuple[int, ...] = (0,)
+
+    def __post_init__(self) -> None:
+        for name in ("energy_tol", "position_tol", "orientation_tol_deg"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ProblemDefinitionError(f"stopping.{name}", f"must be positive, got {value}")
+        if (
+            self.energy_tol is None
+            and self.position_tol is None
+            and self.orientation_tol_deg is None
+        ):
+            raise ProblemDefinitionError("stopping", "at least one tolerance must be set")
+        if not self.levels or any(level < 0 for level in self.levels):
+            raise ProblemDefinitionError(
+                "stopping.levels", f"must be levels >= 0, got {self.levels}"
+            )
+        object.__setattr__(self, "levels", tuple(int(level) for level in self.levels))
+
+    @property
+    def orientation_tol_rad(self) -> float | None:
+        """Orientation tolerance in rad."""
+        return None if self.orientation_tol_deg is None else math.radians(self.orientation_tol_deg)
+
+    def is_met(
+        self,
+        level_energy: np.ndarray,
+        target_position_error: np.ndarray,
+        target_orientation_error_rad: np.ndarray,
+        target_level: np.ndarray,
+    ) -> bool:
+        """Evaluate the rule.
+
+        Args:
+            level_energy: Spring energy of each level, unscaled springs, shape (n_levels,).
+            target_position_error: Position error norm of each target, length unit.
+            target_orientation_error_rad: Orientation error angle of each target, rad
+                (0 for position-only targets).
+            target_level: Level of each target.
+        """
+        if self.energy_tol is not None:
+            for level in self.levels:
+                if not level_energy[level] < self.energy_tol:
+                    return False
+        if self.position_tol is None and self.orientation_tol_deg is None:
+            return True
+        mask = np.isin(target_level, self.levels)
+        if self.position_tol is not None and not np.all(
+            target_position_error[mask] <= self.position_tol
+        ):
+            return False
+        tol = self.orientation_tol_rad
+        return tol is None or bool(np.all(target_orientation_error_rad[mask] <= tol))
+
+    def describe(self) -> str:
+        """Stable one-line description for result rows, e.g. ``V[0]<0.1``."""
+        levels = ",".join(str(level) for level in self.levels)
+        parts = []
+        if self.energy_tol is not None:
+            parts.append(f"V[{levels}]<{self.energy_tol:g}")
+        if self.position_tol is not None:
+            parts.append(f"pos[{levels}]<={self.position_tol:g}")
+        if self.orientation_tol_deg is not None:
+            parts.append(f"rot[{levels}]<={self.orientation_tol_deg:g}deg")
+        return " & ".join(parts)

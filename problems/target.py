@@ -1,0 +1,101 @@
+"""Targets: a desired pose for one frame, its virtual springs and its priority level."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from problems.exceptions import ProblemDefinitionError
+
+ORTHONORMAL_TOL = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class Target:
+    """A desired position (and optionally orientation) of one robot frame.
+
+    The error vector of Eq. 2 is ``e = [p_d - p(q); phi(R_d R(q)^T)]`` in the world frame,
+    position in the robot's length unit and orientation as an angle-axis vector in rad.
+    Its spring matrix (Eq. 6-7) is ``K = diag(kf I3, km I3)``.
+
+    Attributes:
+        frame: Name of the robot frame the target acts on.
+        position: Desired position ``p_d`` in the world frame, shape (3,), length unit.
+        rotation: Desired rotation ``R_d`` (3x3, orthonormal, det +1), or ``None`` for a
+            position-only target (then ``km`` must be 0 and only 3 error rows exist).
+        kf: Tension spring constant K_f, energy per squared length unit.
+        km: Torsion spring constant K_m, energy per squared radian.
+        level: Priority level, 0 = highest. Levels must be contiguous from 0 in a problem.
+        name: Optional label used in reports.
+    """
+
+    frame: str
+    position: np.ndarray
+    rotation: np.ndarray | None = None
+    kf: float = 1.0
+    km: float = 0.0
+    level: int = 0
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        self.validate("target")
+
+    def validate(self, where: str) -> None:
+        """Check every field; raise :class:`ProblemDefinitionError` naming ``where.field``."""
+        if not isinstance(self.frame, str) or not self.frame:
+            raise ProblemDefinitionError(f"{where}.frame", "must be a non-empty frame name")
+        position = np.asarray(self.position, dtype=float)
+        if position.shape != (3,):
+            raise ProblemDefinitionError(
+                f"{where}.position", f"must have 3 components, got shape {position.shape}"
+            )
+        if not np.all(np.isfinite(position)):
+            raise ProblemDefinitionError(f"{where}.position", f"must be finite, got {position}")
+        object.__setattr__(self, "position", position)
+        if self.rotation is not None:
+            rotation = np.asarray(self.rotation, dtype=float)
+            if rotation.shape != (3, 3):
+                raise ProblemDefinitionError(
+                    f"{where}.rotation", f"must be 3x3, got shape {rotation.shape}"
+                )
+            if not np.all(np.isfinite(rotation)):
+                raise ProblemDefinitionError(f"{where}.rotation", "must be finite")
+            deviation = float(np.max(np.abs(rotation @ rotation.T - np.eye(3))))
+            if deviation > ORTHONORMAL_TOL or np.linalg.det(rotation) < 0:
+                raise ProblemDefinitionError(
+                    f"{where}.rotation",
+                    f"must be a rotation matrix (orthonormal, det +1); |R R^T - I| = "
+                    f"{deviation:.2e}, det = {np.linalg.det(rotation):.3f}",
+                )
+            object.__setattr__(self, "rotation", rotation)
+        for name in ("kf", "km"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float | np.floating) and np.isfinite(value)):
+                raise ProblemDefinitionError(
+                    f"{where}.{name}", f"must be a finite number, got {value!r}"
+                )
+            if value < 0:
+                raise ProblemDefinitionError(f"{where}.{name}", f"must be >= 0, got {value}")
+            object.__setattr__(self, name, float(value))
+        if self.rotation is None and self.km != 0.0:
+            raise ProblemDefinitionError(
+                f"{where}.km", "a position-only target (rotation=None) must have km = 0"
+            )
+        if isinstance(self.level, bool) or not isinstance(self.level, int | np.integer):
+            raise ProblemDefinitionError(
+                f"{where}.level", f"must be an integer, got {self.level!r}"
+            )
+        if self.level < 0:
+            raise ProblemDefinitionError(f"{where}.level", f"must be >= 0, got {self.level}")
+        object.__setattr__(self, "level", int(self.level))
+
+    @property
+    def has_orientation(self) -> bool:
+        """Whether the target constrains orientation (6 error rows instead of 3)."""
+        return self.rotation is not None
+
+    @property
+    def n_rows(self) -> int:
+        """Number of rows of this target's error vector and Jacobian."""
+        return 6 if self.rotation is not None else 3
