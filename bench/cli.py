@@ -7,13 +7,15 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+import pandas as pd
+
 from bench.defaults import default_method_specs
 from bench.metadata import run_metadata, write_metadata
-from bench.runner import results_frame, run, write_results
+from bench.runner import Solve, results_frame, run_jobs, write_results
 from bench.table2 import alpha_sweep, format_iterations, format_table2, table2
 from methods.base import Parameter
-from methods.registry import parse_method_spec, registered_methods
-from problems import DEFAULT_SUITES, SUITES, build_suite
+from methods.registry import MethodVariant, parse_method_spec, registered_methods
+from problems import DEFAULT_SUITES, SUITES, Problem, build_suite
 from problems.exceptions import IkBenchError
 
 DEFAULT_OUT = Path("reports/latest")
@@ -49,24 +51,51 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+Job = tuple[str, Problem, MethodVariant]
+
+
+def collect_problems(args: argparse.Namespace) -> list[tuple[str, Problem]]:
+    """(suite, problem) pairs named on the command line."""
     suites = args.suite or list(DEFAULT_SUITES)
-    problems = []
+    problems: list[tuple[str, Problem]] = []
     for suite in suites:
         problems += [(suite, p) for p in build_suite(suite, args.count, args.seed)]
-    solves = []
-    for suite in suites:
-        specs = args.method or list(default_method_specs(suite))
-        variants = [parse_method_spec(spec) for spec in specs]
-        chosen = [pair for pair in problems if pair[0] == suite]
-        solves += run(chosen, variants, quiet=args.quiet, description=suite)
-    frame = results_frame(solves)
+    return problems
+
+
+def collect_jobs(args: argparse.Namespace, problems: list[tuple[str, Problem]]) -> list[Job]:
+    """(suite, problem, variant) triples: ``--method`` specs, or each suite's defaults."""
+    jobs: list[Job] = []
+    variants_by_suite: dict[str, list[MethodVariant]] = {}
+    for suite, problem in problems:
+        if suite not in variants_by_suite:
+            specs = args.method or list(default_method_specs(suite))
+            variants_by_suite[suite] = [parse_method_spec(spec) for spec in specs]
+        jobs += [(suite, problem, variant) for variant in variants_by_suite[suite]]
+    return jobs
+
+
+def execute(args: argparse.Namespace, jobs: list[Job]) -> list[Solve]:
+    """Run the jobs and return the finished solves."""
+    return run_jobs(jobs, quiet=args.quiet)
+
+
+def write_outputs(args: argparse.Namespace, frame: pd.DataFrame, suites: list[str]) -> None:
+    """results.csv, run.json and the terminal tables."""
     path = write_results(frame, args.out)
     write_metadata(args.out, run_metadata(suites=suites, seed=args.seed, count=args.count))
     if not args.quiet:
         print(f"wrote {path} ({len(frame)} solves)")
         if "paper" in suites:
             print_paper_tables(frame)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    problems = collect_problems(args)
+    jobs = collect_jobs(args, problems)
+    solves = execute(args, jobs)
+    suites = list(dict.fromkeys(suite for suite, _ in problems))
+    write_outputs(args, results_frame(solves), suites)
     return 0
 
 

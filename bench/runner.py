@@ -92,16 +92,13 @@ def solve_one(problem: Problem, variant: MethodVariant, suite: str = "") -> Solv
     return Solve(problem, variant, result, row)
 
 
-def run(
-    problems: Sequence[tuple[str, Problem]] | Sequence[Problem],
-    variants: Sequence[MethodVariant],
+def run_jobs(
+    jobs: Sequence[tuple[str, Problem, MethodVariant]],
     *,
     quiet: bool = False,
     description: str = "solves",
 ) -> list[Solve]:
-    """Cross product problems x variants, serially, with a progress bar on a terminal."""
-    pairs = [(p if isinstance(p, tuple) else ("", p)) for p in problems]
-    jobs = [(suite, problem, variant) for suite, problem in pairs for variant in variants]
+    """Solve each (suite, problem, variant) serially, with a progress bar on a terminal."""
     solves: list[Solve] = []
     failures = 0
     bar = tqdm(
@@ -119,6 +116,19 @@ def run(
             bar.set_postfix(not_converged=failures, refresh=False)
             bar.update()
     return solves
+
+
+def run(
+    problems: Sequence[tuple[str, Problem]] | Sequence[Problem],
+    variants: Sequence[MethodVariant],
+    *,
+    quiet: bool = False,
+    description: str = "solves",
+) -> list[Solve]:
+    """Cross product problems x variants (problems may be (suite, problem) pairs)."""
+    pairs = [(p if isinstance(p, tuple) else ("", p)) for p in problems]
+    jobs = [(suite, problem, variant) for suite, problem in pairs for variant in variants]
+    return run_jobs(jobs, quiet=quiet, description=description)
 
 
 def results_frame(solves: Iterable[Solve]) -> pd.DataFrame:
