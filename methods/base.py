@@ -8,6 +8,7 @@ parameters as keyword arguments, and ``solve(problem) -> Result``. :class:`Metho
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol, runtime_checkable
@@ -131,11 +132,14 @@ def iterate(
     rule_levels = list(rule.levels)
     status = Status.MAX_ITER
     k = 0
+    # A non-finite q after an update shows up as a non-finite energy at the next evaluation,
+    # which every update is followed by, so q itself is not checked.
     for k in range(max_iter + 1):
         stack.update(q)
         energy = stack.level_energy()
         trace[k] = energy
-        if not np.isfinite(energy).all():
+        values = energy.tolist()
+        if not math.isfinite(sum(values)):
             status = Status.DIVERGED
             break
         if needs_errors:
@@ -143,7 +147,7 @@ def iterate(
             if rule.is_met(energy, position, orientation, stack.target_level):
                 status = Status.CONVERGED
                 break
-        elif all(energy[level] < energy_tol for level in rule_levels):
+        elif all(values[level] < energy_tol for level in rule_levels):
             status = Status.CONVERGED
             break
         if k == max_iter:
@@ -154,11 +158,6 @@ def iterate(
         if use_limits:
             np.logical_or(q < lower, q > upper, out=clamped)
             np.clip(q, lower, upper, out=q)
-        if not np.isfinite(q).all():
-            status = Status.DIVERGED
-            k += 1
-            trace[k] = np.nan  # q_k exists but cannot be evaluated
-            break
     return Result(
         q=q,
         status=status,

@@ -54,6 +54,7 @@ class Multiplier(Method):
         lambda_rot = [np.eye(3) for _ in constrained]
         e_prime = np.empty(stack.n_rows)
         spring = stack.spring
+        spring_column = spring[:, None]
 
         def step(stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
             e = stack.e
@@ -64,7 +65,7 @@ class Multiplier(Method):
                     frame_rotation = stack.frame_rotations[i]
                     e_prime[s + 3 : s + 6] = pin.log3(lambda_rot[j] @ desired @ frame_rotation.T)
             energy = 0.5 * float(np.dot(spring * e_prime, e_prime))
-            delta_q = damped_step(stack.J, spring, e_prime, energy)
+            delta_q = damped_step(stack.J, spring_column, e_prime, energy)
             for j, (_, s, desired) in enumerate(constrained):
                 lambda_pos[j] += alpha * e[s : s + 3]
                 if desired is not None:

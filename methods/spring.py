@@ -43,13 +43,14 @@ class DampedSpringStep:
         self._diagonal = self._d.reshape(-1)[:: n_joints + 1]
 
     def __call__(
-        self, J: np.ndarray, spring: np.ndarray, e: np.ndarray, energy: float
+        self, J: np.ndarray, spring_column: np.ndarray, e: np.ndarray, energy: float
     ) -> np.ndarray:
-        kj = np.multiply(J, spring[:, None], out=self._kj)  # K J
-        np.matmul(J.T, kj, out=self._d)  # J^T K J
+        """Delta q for Jacobian J (m x n), springs as an (m, 1) column, error e, energy V."""
+        kj = np.multiply(J, spring_column, out=self._kj)  # K J
+        np.dot(J.T, kj, out=self._d)  # J^T K J
         self._diagonal += 0.5 * energy + self.delta
-        np.matmul(e, kj, out=self._tau)  # tau = J^T K e (Eq. 10)
-        _, delta_q, info = dposv(self._d, self._tau, overwrite_a=1, overwrite_b=0)
+        np.dot(e, kj, out=self._tau)  # tau = J^T K e (Eq. 10)
+        _, delta_q, info = dposv(self._d, self._tau, overwrite_a=1)
         if info != 0:
             raise DampingNotPositiveDefiniteError(f"Cholesky of D_k failed (LAPACK info={info})")
         return delta_q
@@ -69,9 +70,9 @@ class Spring(Method):
         stack = TaskStack(problem)
         delta = resolve_delta(self.params["delta"], problem)
         damped_step = DampedSpringStep(stack.n_rows, problem.robot.nq, delta)
-        spring = stack.spring
+        spring_column = stack.spring[:, None]
 
         def step(stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
-            return damped_step(stack.J, spring, stack.e, float(level_energy.sum()))
+            return damped_step(stack.J, spring_column, stack.e, sum(level_energy.tolist()))
 
         return iterate(problem, step, stack=stack, info={"delta": delta})

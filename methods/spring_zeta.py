@@ -74,19 +74,21 @@ class SpringZeta(Method):
         damped_step = DampedSpringStep(stack.n_rows, problem.robot.nq, delta)
         n_levels = problem.n_levels
         row_level = stack.row_level
-        scales = np.ones(n_levels)
-        scaled_spring = stack.spring.copy()
+        scales = level_scales(zeta0, n_levels, scaling, np.ones(n_levels))
+        scaled_spring = (stack.spring * scales[row_level])[:, None]
         state = {"zeta": zeta0, "previous": None}
         zeta_trace: list[float] = []
 
         def step(stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
             zeta = state["zeta"]
             zeta_trace.append(zeta)
-            level_scales(zeta, n_levels, scaling, scales)
-            energy = float(level_energy @ scales)  # V_k with K_k (Eq. 20, 33)
-            np.multiply(stack.spring, scales[row_level], out=scaled_spring)
+            energy = float(np.dot(level_energy, scales))  # V_k with K_k (Eq. 20, 33)
             delta_q = damped_step(stack.J, scaled_spring, stack.e, energy)
-            state["zeta"] = next_zeta(zeta, energy, state["previous"], zeta0, decrement, ratio)
+            new_zeta = next_zeta(zeta, energy, state["previous"], zeta0, decrement, ratio)
+            if new_zeta != zeta:
+                level_scales(new_zeta, n_levels, scaling, scales)
+                np.multiply(stack.spring, scales[row_level], out=scaled_spring[:, 0])
+            state["zeta"] = new_zeta
             state["previous"] = energy
             return delta_q
 

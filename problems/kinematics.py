@@ -54,45 +54,61 @@ class TaskStack:
         self.target_level = np.array([t.level for t in problem.targets], dtype=np.intp)
         self.e = np.zeros(self.n_rows)
         self.J = np.zeros((self.n_rows, self.model.nv))
-        self._weighted_sq = np.zeros(self.n_rows)
-        self._plan = [
-            (fid, s, t.position, t.rotation)
-            for fid, s, t in zip(self.frame_ids, self.row_start, problem.targets, strict=True)
-        ]
+        self._squared = np.zeros(self.n_rows)
+        # 1/2 K per row and level, so that level energies are one matrix-vector product.
+        self._half_spring_by_level = np.zeros((self.n_rows, self.n_levels))
+        self._half_spring_by_level[np.arange(self.n_rows), self.row_level] = 0.5 * self.spring
+        self._plan = []
+        for i, (fid, s, t) in enumerate(
+            zip(self.frame_ids, self.row_start, problem.targets, strict=True)
+        ):
+            rows = t.n_rows
+            rotation_rows = self.e[s + 3 : s + 6] if t.has_orientation else None
+            self._plan.append(
+                (
+                    i,
+                    fid,
+                    self.e[s : s + 3],
+                    rotation_rows,
+                    self.J[s : s + rows],
+                    rows,
+                    t.position,
+                    t.rotation,
+                )
+            )
         self.frame_rotations = [np.eye(3) for _ in problem.targets]
 
     def update(self, q: np.ndarray) -> None:
         """Recompute e and J at ``q`` (forward kinematics + joint Jacobians, once)."""
-        model, data, e, J = self.model, self.data, self.e, self.J
+        model, data = self.model, self.data
         pin.computeJointJacobians(model, data, q)
-        for i, (fid, s, position, rotation) in enumerate(self._plan):
+        for i, fid, e_position, e_rotation, jacobian, rows, position, rotation in self._plan:
             placement = pin.updateFramePlacement(model, data, fid)
-            e[s : s + 3] = position - placement.translation
-            jac = pin.getFrameJacobian(model, data, fid, _LWA)
-            if rotation is None:
-                J[s : s + 3] = jac[:3]
+            np.subtract(position, placement.translation, out=e_position)
+            frame_jacobian = pin.getFrameJacobian(model, data, fid, _LWA)
+            if e_rotation is None:
+                jacobian[...] = frame_jacobian[:rows]
             else:
+                jacobian[...] = frame_jacobian
                 frame_rotation = placement.rotation
                 self.frame_rotations[i] = frame_rotation
-                e[s + 3 : s + 6] = pin.log3(rotation @ frame_rotation.T)
-                J[s : s + 6] = jac
+                e_rotation[...] = pin.log3(np.dot(rotation, frame_rotation.T))
 
-    def level_energy(self, spring: np.ndarray | None = None) -> np.ndarray:
-        """Spring energy of each level, V_l = 1/2 sum k e^2 over the level's rows (Eq. 20).
+    def level_energy(self) -> np.ndarray:
+        """Spring energy of each level, V_l = 1/2 sum K e^2 over the level's rows (Eq. 20).
 
-        Args:
-            spring: Row springs to use; defaults to the problem's unscaled springs.
+        Unscaled springs. A method that scales level l's springs by s_l has energy
+        ``sum_l s_l V_l`` (the scaling is per level, so it factors out).
         """
-        np.multiply(self.e, self.e, out=self._weighted_sq)
-        self._weighted_sq *= self.spring if spring is None else spring
-        return 0.5 * np.bincount(self.row_level, self._weighted_sq, minlength=self.n_levels)
+        np.multiply(self.e, self.e, out=self._squared)
+        return np.dot(self._squared, self._half_spring_by_level)
 
     def target_errors(self) -> tuple[np.ndarray, np.ndarray]:
         """Position error norm (length unit) and orientation error angle (rad) per target."""
         position = np.empty(len(self._plan))
         orientation = np.zeros(len(self._plan))
-        for i, (_, s, _, rotation) in enumerate(self._plan):
-            position[i] = np.linalg.norm(self.e[s : s + 3])
-            if rotation is not None:
-                orientation[i] = np.linalg.norm(self.e[s + 3 : s + 6])
+        for i, _, e_position, e_rotation, *_ in self._plan:
+            position[i] = np.linalg.norm(e_position)
+            if e_rotation is not None:
+                orientation[i] = np.linalg.norm(e_rotation)
         return position, orientation

@@ -1,0 +1,96 @@
+"""paper9's kinematics: Pinocchio against a hand-written FK, Jacobians against finite
+differences, and the block structure of J2 noted in Section 2."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from problems import TaskStack, get_robot, paper_problems
+
+LINK_MM = 200.0
+
+
+def rot_y(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def hand_fk(q: np.ndarray, stop_after_joint: int, extra_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pose of the point ``extra_mm`` along z after joint ``stop_after_joint`` (independent)."""
+    R, p = np.eye(3), np.array([0.0, 0.0, LINK_MM])  # top of the base column
+    for k in range(1, stop_after_joint + 1):
+        if k > 1:
+            p = p + R @ np.array([0.0, 0.0, LINK_MM])
+        R = R @ (rot_y(q[k - 1]) if k % 2 == 0 else rot_z(q[k - 1]))
+    return p + R @ np.array([0.0, 0.0, extra_mm]), R
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_pinocchio_fk_matches_hand_written_fk(seed: int) -> None:
+    robot = get_robot("paper9")
+    model, data = robot.model, robot.model.createData()
+    q = np.random.default_rng(seed).uniform(-np.pi, np.pi, robot.nq)
+    pin.framesForwardKinematics(model, data, q)
+    for frame, joint, extra in [("ee", 9, LINK_MM), ("link6_centre", 5, LINK_MM / 2)]:
+        position, rotation = hand_fk(q, joint, extra)
+        placement = data.oMf[model.getFrameId(frame)]
+        np.testing.assert_allclose(placement.translation, position, atol=1e-9)
+        np.testing.assert_allclose(placement.rotation, rotation, atol=1e-12)
+
+
+def test_paper9_geometry() -> None:
+    robot = get_robot("paper9")
+    assert robot.nq == 9
+    assert robot.reach == 2000.0
+    assert robot.length_unit == "mm"
+    assert not robot.has_limits
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, np.zeros(9))
+    np.testing.assert_allclose(data.oMf[robot.frame_id("ee")].translation, [0, 0, 2000])
+    np.testing.assert_allclose(data.oMf[robot.frame_id("link6_centre")].translation, [0, 0, 1100])
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_stacked_jacobian_matches_finite_differences(seed: int) -> None:
+    """J maps dq to [dp; omega] in the world frame (Eq. 3, 5): e(q + h) ~ e(q) - J h."""
+    problem = paper_problems()[seed % 4]
+    stack = TaskStack(problem)
+    q = np.random.default_rng(seed).uniform(-1.5, 1.5, problem.robot.nq)
+    stack.update(q)
+    J = stack.J.copy()
+    step = 1e-6
+    model, data = problem.robot.model, problem.robot.model.createData()
+    for i in range(problem.robot.nq):
+        dq = np.zeros(problem.robot.nq)
+        dq[i] = step
+        columns = []
+        for target in problem.targets:
+            fid = model.getFrameId(target.frame)
+            pin.framesForwardKinematics(model, data, q + dq)
+            plus = data.oMf[fid].copy()
+            pin.framesForwardKinematics(model, data, q - dq)
+            minus = data.oMf[fid].copy()
+            velocity = (plus.translation - minus.translation) / (2 * step)
+            omega = pin.log3(plus.rotation @ minus.rotation.T) / (2 * step)
+            columns.append(velocity if target.rotation is None else np.r_[velocity, omega])
+        np.testing.assert_allclose(J[:, i], np.concatenate(columns), rtol=1e-6, atol=1e-5)
+
+
+def test_link6_jacobian_block_structure() -> None:
+    """Section 2: joints 6-9 do not move the centre of the sixth link (columns 6-9 zero)."""
+    problem = paper_problems()[0]
+    stack = TaskStack(problem)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        stack.update(rng.uniform(-np.pi, np.pi, problem.robot.nq))
+        j2 = stack.J[6:9]  # target 2 rows (position only)
+        assert np.all(j2[:, 5:] == 0.0)
+        assert np.linalg.norm(j2[:, :5]) > 1.0
+        assert np.linalg.norm(stack.J[:6, 5:]) > 0.0  # the end effector does depend on them

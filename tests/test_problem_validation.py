@@ -1,0 +1,108 @@
+"""Bad input is refused when the problem is built, with an error naming the field."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from problems import (
+    Problem,
+    ProblemDefinitionError,
+    StoppingRule,
+    Target,
+    UnknownFrameError,
+    get_robot,
+    paper_problems,
+)
+
+
+@pytest.fixture
+def good() -> Problem:
+    return paper_problems()[0]
+
+
+def rebuild(problem: Problem, **changes: object) -> Problem:
+    return dataclasses.replace(problem, **changes)
+
+
+def test_unknown_frame_names_the_target(good: Problem) -> None:
+    bad = dataclasses.replace(good.targets[1], frame="link42_centre")
+    with pytest.raises(UnknownFrameError, match=r"targets\[1\]\.frame.*link42_centre"):
+        rebuild(good, targets=(good.targets[0], bad))
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+def test_non_finite_target_position(value: float) -> None:
+    with pytest.raises(ProblemDefinitionError, match=r"position.*finite") as info:
+        Target("ee", [0.0, value, 1.0])
+    assert info.value.field.endswith("position")
+
+
+def test_wrong_length_position() -> None:
+    with pytest.raises(ProblemDefinitionError, match=r"position.*3 components"):
+        Target("ee", [0.0, 1.0])
+
+
+@pytest.mark.parametrize(
+    "rotation",
+    [
+        np.diag([1.0, 1.0, 1.1]),  # not orthonormal
+        np.diag([1.0, 1.0, -1.0]),  # a reflection, det -1
+        np.ones((3, 3)),
+        np.eye(2),
+    ],
+)
+def test_rotation_must_be_a_rotation(rotation: np.ndarray) -> None:
+    with pytest.raises(ProblemDefinitionError, match=r"rotation") as info:
+        Target("ee", [0.0, 0.0, 1.0], rotation, km=1.0)
+    assert info.value.field == "target.rotation"
+
+
+@pytest.mark.parametrize("field", ["kf", "km"])
+def test_negative_springs(field: str) -> None:
+    with pytest.raises(ProblemDefinitionError, match=rf"{field}.*>= 0"):
+        Target("ee", [0.0, 0.0, 1.0], np.eye(3), **{field: -1.0})
+
+
+def test_position_only_target_cannot_have_a_torsion_spring() -> None:
+    with pytest.raises(ProblemDefinitionError, match="km"):
+        Target("ee", [0.0, 0.0, 1.0], None, km=1.0)
+
+
+@pytest.mark.parametrize("size", [8, 10])
+def test_q0_of_the_wrong_size(good: Problem, size: int) -> None:
+    with pytest.raises(ProblemDefinitionError, match=rf"q0: must have 9 entries.*\({size},\)"):
+        rebuild(good, q0=np.zeros(size))
+
+
+def test_non_finite_q0(good: Problem) -> None:
+    q0 = np.zeros(9)
+    q0[3] = np.nan
+    with pytest.raises(ProblemDefinitionError, match="q0: must be finite"):
+        rebuild(good, q0=q0)
+
+
+def test_levels_must_be_contiguous(good: Problem) -> None:
+    skipped = dataclasses.replace(good.targets[1], level=2)
+    with pytest.raises(ProblemDefinitionError, match="contiguous"):
+        rebuild(good, targets=(good.targets[0], skipped))
+
+
+def test_stopping_rule_validation(good: Problem) -> None:
+    with pytest.raises(ProblemDefinitionError, match="energy_tol"):
+        StoppingRule(energy_tol=-1.0)
+    with pytest.raises(ProblemDefinitionError, match=r"stopping\.levels"):
+        rebuild(good, stopping=StoppingRule(energy_tol=0.1, levels=(3,)))
+
+
+def test_problem_error_names_the_problem(good: Problem) -> None:
+    with pytest.raises(ProblemDefinitionError, match=r"problem 'paper/test1': max_iter"):
+        rebuild(good, max_iter=-5)
+
+
+def test_valid_problem_is_immutable(good: Problem) -> None:
+    with pytest.raises(ValueError, match="read-only"):
+        good.q0[0] = 1.0
+    assert get_robot("paper9") is good.robot
