@@ -20,6 +20,9 @@ test: $(STAMP)  ## lint, format check and the test suite (benchmarks run once ea
 	$(BIN)/ruff format --check .
 	$(BIN)/python -m pytest
 
+reference: $(STAMP)  ## refresh the committed reference report: CSV, summary, HTML, run.json
+	$(BIN)/ikbench run --out reports/reference
+
 benchmark: $(STAMP)  ## pytest-benchmark timing runs
 	$(BIN)/python -m pytest tests/benchmarks --benchmark-only
 

@@ -9,12 +9,24 @@ from pathlib import Path
 
 import pandas as pd
 
+from bench.cli_plugins import add_plugin_argument, load_cli_plugins
+from bench.cli_problems import (
+    add_export_parser,
+    add_problem_arguments,
+    attach_references,
+    cmd_export,
+    file_problems,
+)
+from bench.cli_report import add_no_report_argument, add_report_parser, cmd_report, write_run_report
 from bench.defaults import default_method_specs
+from bench.from_benchmark import add_from_benchmark_parser, cmd_from_benchmark
 from bench.metadata import run_metadata, write_metadata
-from bench.runner import Solve, results_frame, run_jobs, write_results
+from bench.overhead import add_overhead_parser, cmd_overhead
+from bench.runner import Solve, results_frame, write_results
+from bench.sweep import add_execution_arguments, run_sweep, sweep_options
 from bench.table2 import alpha_sweep, format_iterations, format_table2, table2
 from methods.base import Parameter
-from methods.registry import MethodVariant, parse_method_spec, registered_methods
+from methods.registry import MethodVariant, method_origin, parse_method_spec, registered_methods
 from problems import DEFAULT_SUITES, SUITES, Problem, build_suite
 from problems.exceptions import IkBenchError
 
@@ -43,11 +55,21 @@ def _parser() -> argparse.ArgumentParser:
     run_p.add_argument("--seed", type=int, default=None, help="seed of generated suites")
     run_p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory")
     run_p.add_argument("--quiet", action="store_true", help="no progress bar, no tables")
+    add_execution_arguments(run_p)
+    add_plugin_argument(run_p)
+    add_no_report_argument(run_p)
+    add_problem_arguments(run_p)
 
-    sub.add_parser("list", help="list methods with their parameters, and suites")
+    list_p = sub.add_parser("list", help="list methods with their parameters, and suites")
+    add_plugin_argument(list_p)
     speed_p = sub.add_parser("speed", help="time per iteration against the Pinocchio floor")
     speed_p.add_argument("--method", action="append", default=None, metavar="SPEC")
     speed_p.add_argument("--repeat", type=int, default=5)
+    add_plugin_argument(speed_p)
+    add_from_benchmark_parser(sub)
+    add_overhead_parser(sub)
+    add_report_parser(sub)
+    add_export_parser(sub)
     return parser
 
 
@@ -56,11 +78,11 @@ Job = tuple[str, Problem, MethodVariant]
 
 def collect_problems(args: argparse.Namespace) -> list[tuple[str, Problem]]:
     """(suite, problem) pairs named on the command line."""
-    suites = args.suite or list(DEFAULT_SUITES)
-    problems: list[tuple[str, Problem]] = []
+    problems: list[tuple[str, Problem]] = file_problems(args)  # validated before anything runs
+    suites = args.suite or ([] if problems else list(DEFAULT_SUITES))
     for suite in suites:
         problems += [(suite, p) for p in build_suite(suite, args.count, args.seed)]
-    return problems
+    return attach_references(args, problems)
 
 
 def collect_jobs(args: argparse.Namespace, problems: list[tuple[str, Problem]]) -> list[Job]:
@@ -76,18 +98,30 @@ def collect_jobs(args: argparse.Namespace, problems: list[tuple[str, Problem]]) 
 
 
 def execute(args: argparse.Namespace, jobs: list[Job]) -> list[Solve]:
-    """Run the jobs and return the finished solves."""
-    return run_jobs(jobs, quiet=args.quiet)
+    """Run the jobs (serial, --workers or --dask; --resume, --time-limit); every solve.
+
+    Sets ``args.execution`` (executor, workers, cores...) for run.json.
+    """
+    solves, args.execution = run_sweep(jobs, sweep_options(args))
+    if "timing_warning" in args.execution:
+        print(f"ikbench: warning: {args.execution['timing_warning']}", file=sys.stderr)
+    return solves
 
 
 def write_outputs(args: argparse.Namespace, frame: pd.DataFrame, suites: list[str]) -> None:
-    """results.csv, run.json and the terminal tables."""
+    """results.csv, run.json, the terminal tables, then summary.csv and report.html."""
     path = write_results(frame, args.out)
-    write_metadata(args.out, run_metadata(suites=suites, seed=args.seed, count=args.count))
+    write_metadata(
+        args.out,
+        run_metadata(
+            suites=suites, seed=args.seed, count=args.count, **getattr(args, "execution", {})
+        ),
+    )
     if not args.quiet:
         print(f"wrote {path} ({len(frame)} solves)")
         if "paper" in suites:
             print_paper_tables(frame)
+    write_run_report(args)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -118,7 +152,8 @@ def print_paper_tables(frame) -> None:
 def cmd_list(args: argparse.Namespace) -> int:
     print("Methods:")
     for name, cls in registered_methods().items():
-        print(f"  {name}")
+        origin = method_origin(name)
+        print(f"  {name}" + (f"  [plugin {origin}]" if origin else ""))
         for key, spec in dict(getattr(cls, "parameters", {}) or {}).items():
             if isinstance(spec, Parameter):
                 choices = f" (one of {', '.join(map(str, spec.choices))})" if spec.choices else ""
@@ -132,16 +167,27 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def cmd_speed(args: argparse.Namespace) -> int:
-    from bench.speed import format_speed_table, measure_speed
+    from bench.speed import format_speed_table, issue_speed_report, measure_speed
 
-    specs = args.method or ["spring_zeta"]
+    if args.method is None:  # spring_zeta and mink vs the floor, mink / spring_zeta medians
+        print(issue_speed_report(repeat=args.repeat))
+        return 0
+    specs = args.method
     print(
         format_speed_table(measure_speed([parse_method_spec(s) for s in specs], repeat=args.repeat))
     )
     return 0
 
 
-COMMANDS = {"run": cmd_run, "list": cmd_list, "speed": cmd_speed}
+COMMANDS = {
+    "run": cmd_run,
+    "list": cmd_list,
+    "speed": cmd_speed,
+    "from-benchmark": cmd_from_benchmark,
+    "overhead": cmd_overhead,
+    "report": cmd_report,
+    "export": cmd_export,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -150,6 +196,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         args = parser.parse_args(["run", *(argv or [])])
     try:
+        load_cli_plugins(args)
         return COMMANDS[args.command](args)
     except IkBenchError as exc:
         print(f"ikbench: error: {exc}", file=sys.stderr)

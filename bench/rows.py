@@ -98,6 +98,7 @@ def build_row(
         )
     for i, target in enumerate(problem.targets):
         row[f"t{i}_frame"] = target.frame
+        row[f"t{i}_target_mm"] = format_vector(np.asarray(target.position) * mm)
         row[f"t{i}_level"] = target.level
         row[f"t{i}_pos_err_mm"] = float(evaluation.target_position_error[i]) * mm
         row[f"t{i}_rot_err_deg"] = (
@@ -105,6 +106,7 @@ def build_row(
             if target.has_orientation
             else math.nan
         )
+    row["q0_rad"] = format_vector(problem.q0)
     row["q_final_rad"] = format_vector(result.q)
     if problem.family in TRACE_FAMILIES and result.level_energy_trace.size:
         for level in range(problem.n_levels):

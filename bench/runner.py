@@ -16,7 +16,7 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 from bench.rows import build_row
-from methods.registry import MethodVariant
+from methods.registry import MethodVariant, method_origin
 from problems import Problem, Result, Status, evaluate
 
 
@@ -36,16 +36,38 @@ def _error_result(problem: Problem, message: str) -> Result:
     )
 
 
+def describe_variant(variant: MethodVariant) -> str:
+    """``method 'label'``, plus ``(plugin ORIGIN)`` when a plugin registered the method."""
+    origin = method_origin(variant.name)
+    return f"method {variant.label!r}" + (f" (plugin {origin})" if origin else "")
+
+
 def checked_result(problem: Problem, variant: MethodVariant, result: Any) -> Result:
-    """Turn whatever ``solve`` returned into a Result; malformed output becomes ``error``."""
-    who = f"method {variant.label!r}"
+    """Turn whatever ``solve`` returned into a Result; malformed output becomes ``error``.
+
+    A q of the wrong size or type, or a non-integer iteration count, is an ``error``; a
+    non-finite q keeps the method's status (the verdict is ``diverged``) and the message
+    says so. Messages name the method and, for a plugin method, the plugin.
+    """
+    who = describe_variant(variant)
     if not isinstance(result, Result):
         return _error_result(problem, f"{who} returned {type(result).__name__}, not a Result")
-    q = np.asarray(result.q, dtype=float) if result.q is not None else np.zeros(0)
+    try:
+        q = np.asarray(result.q, dtype=float) if result.q is not None else np.zeros(0)
+    except (TypeError, ValueError) as exc:
+        return _error_result(problem, f"{who} returned a q that is not numeric: {exc}")
     if q.shape != (problem.robot.nq,):
         return _error_result(
             problem, f"{who} returned q of shape {q.shape}, expected ({problem.robot.nq},)"
         )
+    if not isinstance(result.iterations, int | np.integer) or result.iterations < 0:
+        return _error_result(
+            problem, f"{who} returned iterations={result.iterations!r}, not an int >= 0"
+        )
+    if not np.isfinite(q).all():
+        bad = int(np.count_nonzero(~np.isfinite(q)))
+        note = f"{who} returned a non-finite q ({bad} of {q.size} entries)"
+        result.message = f"{result.message}; {note}" if result.message else note
     result.q = q
     return result
 
@@ -65,31 +87,63 @@ def verdict(result: Result, converged: bool, finite: bool) -> Status:
     return Status(result.status)
 
 
+def judge_solve(
+    problem: Problem, variant: MethodVariant, outcome: Any, wall_time_s: float, suite: str = ""
+) -> Solve:
+    """The Solve of one finished ``solve`` call, judged by the common evaluator.
+
+    Args:
+        problem: The problem solved.
+        variant: The method variant that solved it.
+        outcome: What ``solve`` returned, or the exception it raised.
+        wall_time_s: Wall time of the ``solve`` call alone, in seconds.
+        suite: Suite name for the row.
+    """
+    if isinstance(outcome, BaseException):
+        where = traceback.extract_tb(outcome.__traceback__)
+        at = f" (at {Path(where[-1].filename).name}:{where[-1].lineno})" if where else ""
+        message = f"{type(outcome).__name__}: {outcome}{at}"
+        if method_origin(variant.name):
+            message = f"{describe_variant(variant)} raised {message}"
+        result = _error_result(problem, message)
+    else:
+        result = checked_result(problem, variant, outcome)
+    result.wall_time_s = wall_time_s
+    evaluation = evaluate(problem, result.q)
+    status = verdict(result, evaluation.converged, evaluation.finite)
+    row = build_row(problem, variant, result, evaluation, wall_time_s, str(status), suite)
+    return Solve(problem, variant, result, row)
+
+
 def solve_one(problem: Problem, variant: MethodVariant, suite: str = "") -> Solve:
     """Solve ``problem`` with ``variant``; exceptions are recorded, never raised."""
     try:
         method = variant.create()
     except Exception as exc:  # a method that cannot even be built is an error row
-        result, wall = _error_result(problem, f"{type(exc).__name__}: {exc}"), 0.0
-    else:
-        start = time.perf_counter()
-        try:
-            raw = method.solve(problem)
-        except Exception as exc:
-            wall = time.perf_counter() - start
-            where = traceback.extract_tb(exc.__traceback__)[-1]
-            result = _error_result(
-                problem,
-                f"{type(exc).__name__}: {exc} (at {Path(where.filename).name}:{where.lineno})",
-            )
-        else:
-            wall = time.perf_counter() - start
-            result = checked_result(problem, variant, raw)
-    result.wall_time_s = wall
-    evaluation = evaluate(problem, result.q)
-    status = verdict(result, evaluation.converged, evaluation.finite)
-    row = build_row(problem, variant, result, evaluation, wall, str(status), suite)
-    return Solve(problem, variant, result, row)
+        return judge_solve(problem, variant, exc, 0.0, suite)
+    start = time.perf_counter()
+    try:
+        outcome = method.solve(problem)
+    except Exception as exc:
+        outcome = exc
+    wall = time.perf_counter() - start
+    return judge_solve(problem, variant, outcome, wall, suite)
+
+
+FAILED_STATUSES = frozenset({Status.ERROR, Status.TIMEOUT})
+
+
+def progress_bar(total: int, *, quiet: bool, description: str, initial: int = 0) -> tqdm:
+    """A tqdm bar on stderr (solves done, ETA), shown after 1 s, only on a terminal."""
+    return tqdm(
+        total=total,
+        initial=initial,
+        desc=description,
+        unit="solve",
+        delay=1.0,
+        disable=quiet or not sys.stderr.isatty(),
+        file=sys.stderr,
+    )
 
 
 def run_jobs(
@@ -97,25 +151,37 @@ def run_jobs(
     *,
     quiet: bool = False,
     description: str = "solves",
+    executor: Any = None,
+    store: Any = None,
 ) -> list[Solve]:
-    """Solve each (suite, problem, variant) serially, with a progress bar on a terminal."""
-    solves: list[Solve] = []
-    failures = 0
-    bar = tqdm(
-        total=len(jobs),
-        desc=description,
-        unit="solve",
-        disable=quiet or not sys.stderr.isatty(),
-        file=sys.stderr,
-    )
-    with bar:
-        for suite, problem, variant in jobs:
-            solve = solve_one(problem, variant, suite)
-            failures += solve.row["status"] != Status.CONVERGED
-            solves.append(solve)
-            bar.set_postfix(not_converged=failures, refresh=False)
+    """Solve each (suite, problem, variant), with a progress bar on a terminal.
+
+    Args:
+        jobs: (suite, problem, variant) triples.
+        quiet: No progress bar.
+        description: Progress bar label.
+        executor: A :mod:`bench.executors` executor; default serial, in this process.
+        store: A :class:`bench.store.ResultStore` that gets each row as it finishes.
+
+    Returns:
+        The solves in job order, whatever order they finished in.
+    """
+    if executor is None:
+        from bench.executors import SerialExecutor
+
+        executor = SerialExecutor()
+    solves: dict[int, Solve] = {}
+    not_converged = failed = 0
+    with progress_bar(len(jobs), quiet=quiet, description=description) as bar:
+        for index, solve in executor.solves(jobs):
+            if store is not None:
+                store.append(solve.row)
+            solves[index] = solve
+            not_converged += solve.row["status"] != Status.CONVERGED
+            failed += solve.row["status"] in FAILED_STATUSES
+            bar.set_postfix(not_converged=not_converged, failed=failed, refresh=False)
             bar.update()
-    return solves
+    return [solves[i] for i in sorted(solves)]
 
 
 def run(

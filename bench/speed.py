@@ -97,3 +97,112 @@ def format_speed_table(figures: Sequence[SpeedFigure]) -> str:
         }
     )
     return frame.to_string(index=False, float_format=lambda v: f"{v:.2f}")
+
+
+# Issue 7 figures: spring_zeta and mink (daqp) against the floor, and their solve times.
+SPRING_ZETA_SPEC = "spring_zeta"
+MINK_SPEC = "mink:solver=daqp"
+RATIO_SUITES: tuple[str, ...] = ("paper", "reachable")
+
+
+@dataclass(frozen=True)
+class SolveTimeRatio:
+    """Median solve time of one method over another's on the same problems.
+
+    Attributes:
+        suite: Suite the problems come from.
+        numerator: Label of the method on top.
+        denominator: Label of the method below.
+        problems: Number of problems.
+        numerator_median_s: Median of the numerator's wall times, s.
+        denominator_median_s: Median of the denominator's wall times, s.
+    """
+
+    suite: str
+    numerator: str
+    denominator: str
+    problems: int
+    numerator_median_s: float
+    denominator_median_s: float
+
+    @property
+    def ratio(self) -> float:
+        """Numerator median / denominator median."""
+        return self.numerator_median_s / self.denominator_median_s
+
+
+def available_variants(specs: Sequence[str]) -> tuple[list[MethodVariant], list[str]]:
+    """The variants of the specs whose method is registered, and a note for each missing one."""
+    from methods.registry import UnknownMethodError, parse_method_spec
+
+    variants, missing = [], []
+    for spec in specs:
+        try:
+            variants.append(parse_method_spec(spec))
+        except UnknownMethodError:
+            missing.append(f"{spec}: method not registered; skipped")
+    return variants, missing
+
+
+def median_solve_time(
+    problems: Sequence[Problem], variant: MethodVariant, repeat: int = 3
+) -> float:
+    """Median over problems of the best of ``repeat`` wall times of ``solve`` alone, s."""
+    from bench.runner import solve_one
+
+    best = [min(solve_one(p, variant).row["wall_time_s"] for _ in range(repeat)) for p in problems]
+    return float(np.median(best))
+
+
+def solve_time_ratio(
+    suite: str, numerator: MethodVariant, denominator: MethodVariant, repeat: int = 3
+) -> SolveTimeRatio:
+    """Median solve time of ``numerator`` / ``denominator`` on suite ``suite`` (defaults)."""
+    from problems import build_suite
+
+    problems = build_suite(suite)
+    return SolveTimeRatio(
+        suite,
+        numerator.label,
+        denominator.label,
+        len(problems),
+        median_solve_time(problems, numerator, repeat),
+        median_solve_time(problems, denominator, repeat),
+    )
+
+
+def format_solve_time_ratios(ratios: Sequence[SolveTimeRatio]) -> str:
+    """One line per suite: both medians (ms) and their ratio."""
+    frame = pd.DataFrame(
+        {
+            "suite": [r.suite for r in ratios],
+            "problems": [r.problems for r in ratios],
+            "ratio": [f"{r.numerator} / {r.denominator}" for r in ratios],
+            "numerator_median_ms": [r.numerator_median_s * 1e3 for r in ratios],
+            "denominator_median_ms": [r.denominator_median_s * 1e3 for r in ratios],
+            "value": [r.ratio for r in ratios],
+        }
+    )
+    return frame.to_string(index=False, float_format=lambda v: f"{v:.3f}")
+
+
+def issue_speed_report(repeat: int = 5) -> str:
+    """spring_zeta and mink (daqp) per iteration vs the floor, and mink / spring_zeta medians.
+
+    A method or suite that is not registered is skipped with a note.
+    """
+    from problems import SUITES
+
+    variants, notes = available_variants([SPRING_ZETA_SPEC, MINK_SPEC])
+    parts = [format_speed_table(measure_speed(variants, repeat=repeat))]
+    if len(variants) == 2:
+        sz, mink = variants
+        ratios = []
+        for suite in RATIO_SUITES:
+            if suite in SUITES:
+                ratios.append(solve_time_ratio(suite, mink, sz, repeat=min(repeat, 3)))
+            else:
+                notes.append(f"suite {suite!r} not registered; skipped")
+        parts += ["\nMedian solve time ratios (best of 3 per problem)"]
+        parts += [format_solve_time_ratios(ratios)]
+    return "\n".join([*parts, *notes])

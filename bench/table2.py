@@ -120,6 +120,11 @@ def format_iterations(value: float) -> str:
 
 def format_table2(frame: pd.DataFrame) -> str:
     """Plain-text rendering for the terminal (``-`` where the paper gives no number)."""
+    return table2_cells(frame).to_string()
+
+
+def table2_cells(frame: pd.DataFrame) -> pd.DataFrame:
+    """:func:`table2` as display strings: ``-`` no published number, ``n/c``, signed diff."""
     shown = frame.copy()
     for column in shown.columns:
         source = column[1]
@@ -129,4 +134,4 @@ def format_table2(frame: pd.DataFrame) -> str:
             else ("" if math.isnan(v) else f"{v:+.2f}".rstrip("0").rstrip("."))
             for v in frame[column]
         ]
-    return shown.to_string()
+    return shown

@@ -8,6 +8,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from methods.base import MethodParameterError, declared_defaults, resolve_parameters
+from methods.dls_nullspace import DlsNullspace
+from methods.hqp import Hqp
+from methods.mink_qp import MinkQp
 from methods.multiplier import Multiplier
 from methods.spring import Spring
 from methods.spring_zeta import SpringZeta
@@ -21,9 +24,12 @@ class UnknownMethodError(IkBenchError, KeyError):
         return str(self.args[0]) if self.args else "unknown method"
 
 
-BUILTIN_METHODS: dict[str, type] = {cls.name: cls for cls in (Spring, SpringZeta, Multiplier)}
+BUILTIN_METHODS: dict[str, type] = {
+    cls.name: cls for cls in (Spring, SpringZeta, Multiplier, DlsNullspace, MinkQp, Hqp)
+}
 
 _registry: dict[str, Any] = dict(BUILTIN_METHODS)
+_origins: dict[str, str] = {}  # method name -> plugin that registered it (built-ins: none)
 
 
 def registered_methods() -> dict[str, Any]:
@@ -41,6 +47,12 @@ def register_method(method_cls: Any, *, origin: str = "") -> None:
             f"method name {name!r} from {origin or method_cls!r} already exists"
         )
     _registry[name] = method_cls
+    _origins.setdefault(name, origin)
+
+
+def method_origin(name: str) -> str:
+    """The plugin that registered method ``name`` (``''`` for built-ins and unknown names)."""
+    return _origins.get(name, "")
 
 
 def get_method_class(name: str) -> Any:

@@ -10,6 +10,7 @@ import pinocchio as pin
 
 from problems.exceptions import UnknownRobotError
 from problems.robot import Robot
+from problems.urdf_robots import URDF_ROBOTS, urdf_robot_factory
 
 PAPER9_LINK_MM = 200.0
 PAPER9_JOINTS = 9
@@ -59,6 +60,7 @@ def build_paper9(pitch_only: bool = False) -> Robot:
 ROBOTS: dict[str, Callable[[], Robot]] = {
     "paper9": build_paper9,
     "paper9-planar": lambda: build_paper9(pitch_only=True),
+    **{name: urdf_robot_factory(name) for name in URDF_ROBOTS},  # panda, ur5, g1 (metres)
 }
 
 

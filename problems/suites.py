@@ -6,6 +6,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from problems.exceptions import UnknownSuiteError
+from problems.generators import FAMILY_SPECS, generate
+from problems.layouts import SHIPPED_ROBOTS
 from problems.paper import paper_problems
 from problems.problem import Problem
 
@@ -27,15 +29,31 @@ class Suite:
     default_count: int | None = None
 
 
+# Default sample of every generated family: four problems per shipped robot, so that
+# ``ikbench run`` with no arguments stays well under 5 minutes on 2 cores (docs/problems.md).
+FAMILY_DEFAULT_COUNT = 4 * len(SHIPPED_ROBOTS)
+
+
+def _family_suite(family: str) -> Suite:
+    def build(count: int | None, seed: int | None) -> list[Problem]:
+        return generate(family, FAMILY_DEFAULT_COUNT if count is None else count, seed)
+
+    spec = FAMILY_SPECS[family]
+    return Suite(
+        family, build, f"{spec.description} ({', '.join(SHIPPED_ROBOTS)})", FAMILY_DEFAULT_COUNT
+    )
+
+
 SUITES: dict[str, Suite] = {
     "paper": Suite(
         "paper",
         lambda count, seed: paper_problems(),
         "Section 6 of the paper: Tests 1-4 and the singular test on paper9 (mm)",
     ),
+    **{family: _family_suite(family) for family in FAMILY_SPECS},
 }
 
-DEFAULT_SUITES: tuple[str, ...] = ("paper",)
+DEFAULT_SUITES: tuple[str, ...] = ("paper", *FAMILY_SPECS)
 
 
 def build_suite(name: str, count: int | None = None, seed: int | None = None) -> list[Problem]:

@@ -1,0 +1,166 @@
+"""``report.html``: one self-contained page (inline CSS and SVG) built from results.csv."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import jinja2
+import pandas as pd
+
+from bench.report_blocks import Section, note_block, table_block
+from bench.report_families import (
+    gap_section,
+    profiles_section,
+    summary_section,
+    tolerance_section,
+)
+from bench.report_paper import alpha_section, convergence_section, postures_section, table2_section
+from bench.summary import summary_table, write_summary
+
+TEMPLATES = Path(__file__).parent / "templates"
+REPORT_TITLE = "ikbench: prioritized inverse kinematics benchmark"
+METADATA_TITLE = "Run metadata"
+# The title of every section, in page order (each appears even when its data is absent).
+SECTION_TITLES = (
+    METADATA_TITLE,
+    "Paper Table 2: iterations to convergence, published vs ours",
+    "Multiplier method: iterations vs α (robustness)",
+    "Paper tests: convergence of V1 and V2 (Figures 7–8)",
+    "Paper tests: final postures of paper9 (Figures 7–9)",
+    "Per-family summary",
+    "Performance profiles (Dolan–Moré)",
+    "Success rate vs tolerance",
+    "Priority: level-2 optimality gap on conflict problems",
+)
+
+
+def load_results(csv_path: Path) -> pd.DataFrame:
+    """Read results.csv (``params`` and ``message`` as strings)."""
+    return pd.read_csv(csv_path, dtype={"params": str, "message": str, "tags": str})
+
+
+def load_metadata(csv_path: Path) -> dict[str, Any] | None:
+    """``run.json`` beside ``csv_path``, or None when it is missing or unreadable."""
+    path = Path(csv_path).parent / "run.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _csv_facts(results: pd.DataFrame, source: str) -> dict[str, str]:
+    def values(column: str) -> str:
+        return ", ".join(map(str, dict.fromkeys(results[column]))) if column in results else "–"
+
+    return {
+        "results file": source,
+        "solves (rows)": str(len(results)),
+        "problems": str(results["problem_id"].nunique()) if "problem_id" in results else "–",
+        "method variants": str(results["method_label"].nunique()) if len(results) else "0",
+        "suites": values("suite"),
+        "families": values("family"),
+        "robots": values("robot"),
+    }
+
+
+def _versions(results: pd.DataFrame, metadata: dict[str, Any] | None) -> pd.DataFrame:
+    text = (metadata or {}).get("versions")
+    if not text and "versions" in results and results["versions"].notna().any():
+        text = str(results["versions"].dropna().iloc[0])
+    pairs = [item.split("=", 1) for item in str(text or "").split(";") if "=" in item]
+    return pd.DataFrame(pairs, columns=["library", "version"])
+
+
+def metadata_section(
+    results: pd.DataFrame, metadata: dict[str, Any] | None, source: str
+) -> Section:
+    """Date, commit, machine, command line, seed and library versions of the run."""
+    section = Section(METADATA_TITLE.lower().replace(" ", "-"), METADATA_TITLE)
+    if metadata is None:
+        section.blocks.append(
+            note_block(
+                "run.json was not found beside the CSV: date, commit, machine, seed and "
+                "command line of the run are unknown; the facts below come from the CSV."
+            )
+        )
+        facts: dict[str, Any] = {}
+    else:
+        facts = {k: v for k, v in metadata.items() if k != "versions"}
+    facts = {**{k: _format_fact(v) for k, v in facts.items()}, **_csv_facts(results, source)}
+    table = pd.DataFrame({"field": list(facts), "value": list(facts.values())})
+    section.blocks.append(
+        table_block(table, "Run: when, where, how (from run.json) and what (from the CSV)")
+    )
+    versions = _versions(results, metadata)
+    if not versions.empty:
+        section.blocks.append(table_block(versions, "Library versions that produced the numbers"))
+    return section
+
+
+def _format_fact(value: Any) -> str:
+    if value is None:
+        return "default"
+    if isinstance(value, list | tuple):
+        return ", ".join(map(str, value))
+    return str(value)
+
+
+def build_sections(
+    results: pd.DataFrame, metadata: dict[str, Any] | None, source: str
+) -> list[Section]:
+    """Every section of the report, in page order."""
+    sections = [
+        metadata_section(results, metadata, source),
+        table2_section(results),
+        alpha_section(results),
+        convergence_section(results),
+        postures_section(results),
+        summary_section(summary_table(results)),
+        profiles_section(results),
+        tolerance_section(results),
+        gap_section(results),
+    ]
+    return sections
+
+
+def render_report(
+    results: pd.DataFrame, metadata: dict[str, Any] | None = None, source: str = "results.csv"
+) -> str:
+    """The report as one HTML string (no external resource)."""
+    environment = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(TEMPLATES),
+        autoescape=True,
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+    date = (metadata or {}).get("date_utc", "date unknown")
+    subtitle = f"{len(results)} solves from {source}; run of {date}"
+    return environment.get_template("report.html.j2").render(
+        title=REPORT_TITLE,
+        subtitle=subtitle,
+        sections=build_sections(results, metadata, source),
+        source=source,
+    )
+
+
+def write_report(
+    results: pd.DataFrame,
+    out_dir: Path,
+    metadata: dict[str, Any] | None = None,
+    source: str = "results.csv",
+) -> tuple[Path, Path]:
+    """Write ``summary.csv`` and ``report.html`` into ``out_dir``; returns both paths."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = write_summary(results, out_dir)
+    html = out_dir / "report.html"
+    html.write_text(render_report(results, metadata, source), encoding="utf-8")
+    return summary, html
+
+
+def rebuild_report(csv_path: Path, out_dir: Path) -> tuple[Path, Path]:
+    """Rebuild summary.csv and report.html from a results.csv alone (and run.json beside it)."""
+    results = load_results(csv_path)
+    return write_report(results, out_dir, load_metadata(csv_path), Path(csv_path).name)

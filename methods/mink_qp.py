@@ -1,0 +1,162 @@
+"""``mink``: QP-based differential IK with the mink library (module named ``mink_qp`` so that
+it is never confused with the ``mink`` package it uses).
+
+Each iteration of :func:`methods.base.iterate` (whose Pinocchio pass makes the common
+stopping decision) updates a ``mink.Configuration`` at the same q_k and returns
+``mink.solve_ik(configuration, tasks, dt=1, ...)`` as the step. The MuJoCo model is built
+from the robot's Pinocchio model (:mod:`methods.mujoco_model`, cached per robot).
+
+Tasks: one ``mink.FrameTask`` per target, on the site of the target's frame. mink's QP is::
+
+    min_dq  1/2 sum_t ||W_t (J_t dq + e_t)||^2 + 1/2 mu ||dq||^2,
+    mu = damping + lm_damping * sum_t ||W_t e_t||^2
+
+with e_t mink's body-frame SE(3) error and ``W_t = diag(position_cost, orientation_cost)``.
+We set ``position_cost = sqrt(w_l K_f)`` and ``orientation_cost = sqrt(w_l K_m)``, so that
+``W^T W`` is the target's spring matrix K (Eq. 6-7) times a level weight
+``w_l = level_weight_ratio^-l`` (``priority="weights"``: the top level keeps its springs,
+each lower level is 1/ratio as stiff). With ``lm_damping = 1/4``, mink's LM term is
+``V_w / 2`` (V_w the weighted energy, since ``||W e||^2 = 2 V_w``), and with the default
+``damping = "problem"`` the global damping is ``delta * w_min``, delta the problem's damping
+constant (Eq. 38, energy unit) and ``w_min = ratio^-(levels-1)`` the lowest level weight:
+so ``mu = V_w/2 + delta w_min`` is the damping of Eq. 26, and a one-level problem gets
+Table 1's step up to mink's error definition. The scaling by w_min keeps delta as small
+relative to the weakest springs as Eq. 26 intends: measured, an unscaled delta leaves the
+lower level of reachable two-level problems unconverged after 300 iterations. delta
+scales with L^2 K_f, so the defaults suit robots in mm and in m; a number given for
+``damping`` is used as is (energy unit).
+``priority="constraint"`` instead passes the top-level tasks as mink ``constraints=``
+(hard equalities ``J dq = -e``) and only the lower levels as tasks.
+
+A position-only target gets ``orientation_cost = 0`` and, at every iteration, the frame's
+current rotation as its target rotation, so that the translational part of mink's SE(3)
+error is exactly the position error (rotated into the frame), with no rotation coupling.
+
+Joint limits: ``mink.ConfigurationLimit`` (gain ``limit_gain``) when the robot has limits;
+none otherwise (e.g. ``paper9``). QP solver: ``solver`` through qpsolvers.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mink
+import numpy as np
+
+from methods.base import Method, MethodParameterError, Parameter, iterate
+from methods.mujoco_model import mujoco_robot
+from methods.recording_stack import RecordingStack
+from problems import Problem, Result, TaskStack
+
+MINK_SOLVERS = ("daqp", "osqp", "proxqp", "quadprog")
+
+
+def frame_tasks(problem: Problem, ratio: float, lm_damping: float) -> list[mink.FrameTask]:
+    """One FrameTask per target, costs sqrt(w_l K) (see the module docstring)."""
+    tasks = []
+    for target in problem.targets:
+        weight = ratio ** (-target.level)
+        task = mink.FrameTask(
+            frame_name=target.frame,
+            frame_type="site",
+            position_cost=np.sqrt(weight * target.kf),
+            orientation_cost=np.sqrt(weight * target.km) if target.has_orientation else 0.0,
+            lm_damping=lm_damping,
+        )
+        if target.has_orientation:
+            rotation = mink.SO3.from_matrix(target.rotation)
+            task.set_target(mink.SE3.from_rotation_and_translation(rotation, target.position))
+        tasks.append(task)
+    return tasks
+
+
+def global_damping(value: Any, problem: Problem, ratio: float) -> float:
+    """mink's ``damping``: a number as is, or ``"problem"``: delta x ratio^-(levels-1)."""
+    if value in (None, "problem"):
+        return float(problem.damping) * ratio ** (-(problem.n_levels - 1))
+    return float(value)
+
+
+class MinkQp(Method):
+    """mink FrameTasks, priority by level weights or top level as constraints."""
+
+    name = "mink"
+    description = "mink QP differential IK on a MuJoCo copy of the robot"
+    parameters = {
+        "priority": Parameter(
+            "weights",
+            "weights: cost ratio between levels; constraint: top level hard",
+            ("weights", "constraint"),
+        ),
+        "level_weight_ratio": Parameter(
+            1e3, "energy weight of level l is ratio^-l (weights mode), dimensionless"
+        ),
+        "solver": Parameter("daqp", "QP solver used by mink through qpsolvers", MINK_SOLVERS),
+        "lm_damping": Parameter(
+            0.25, "mink's LM damping, unitless; 1/4 gives the V/2 term of Eq. 26"
+        ),
+        "damping": Parameter(
+            "problem", "mink's global damping, energy/rad^2; 'problem' = delta x lowest weight"
+        ),
+        "limit_gain": Parameter(0.95, "mink.ConfigurationLimit gain in (0, 1]"),
+    }
+
+    def _checked(self, problem: Problem) -> dict[str, float]:
+        """Numeric parameters as floats; out-of-range values raise, naming the parameter."""
+        values = {
+            "level_weight_ratio": float(self.params["level_weight_ratio"]),
+            "lm_damping": float(self.params["lm_damping"]),
+            "limit_gain": float(self.params["limit_gain"]),
+        }
+        checks = [
+            ("level_weight_ratio", values["level_weight_ratio"] > 0),
+            ("lm_damping", values["lm_damping"] >= 0),
+            ("limit_gain", 0 < values["limit_gain"] <= 1),
+        ]
+        for key, ok in checks:
+            if not (ok and np.isfinite(values[key])):
+                raise MethodParameterError(
+                    f"method {self.name!r}: {key}={self.params[key]!r} is out of range"
+                )
+        damping = global_damping(self.params["damping"], problem, values["level_weight_ratio"])
+        if not (np.isfinite(damping) and damping >= 0):
+            raise MethodParameterError(
+                f"method {self.name!r}: damping={self.params['damping']!r} is out of range"
+            )
+        values["damping"] = damping
+        return values
+
+    def solve(self, problem: Problem) -> Result:
+        values = self._checked(problem)
+        mj = mujoco_robot(problem.robot)
+        configuration = mink.Configuration(mj.model, mj.to_mujoco(problem.q0))
+        tasks = frame_tasks(problem, values["level_weight_ratio"], values["lm_damping"])
+        pairs = list(zip(tasks, problem.targets, strict=True))
+        position_only = [(task, target) for task, target in pairs if target.rotation is None]
+        hard = self.params["priority"] == "constraint"
+        constraints = [task for task, target in pairs if hard and target.level == 0]
+        objective = [task for task in tasks if task not in constraints]
+        limits: list[Any] = []
+        if problem.robot.has_limits:
+            limits = [mink.ConfigurationLimit(mj.model, gain=values["limit_gain"])]
+        recorder = RecordingStack(problem)
+        solver, damping = self.params["solver"], values["damping"]
+
+        def step(stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
+            configuration.update(mj.to_mujoco(recorder.q))
+            for task, target in position_only:
+                frame = configuration.get_transform_frame_to_world(target.frame, "site")
+                rotation = frame.rotation()
+                task.set_target(mink.SE3.from_rotation_and_translation(rotation, target.position))
+            velocity = mink.solve_ik(
+                configuration,
+                objective,
+                dt=1.0,
+                solver=solver,
+                damping=damping,
+                limits=limits,
+                constraints=constraints or None,
+            )
+            return mj.to_pinocchio(velocity)
+
+        return iterate(problem, step, stack=recorder, info={"damping": damping})

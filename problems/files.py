@@ -1,0 +1,305 @@
+"""Reading and writing problem files (format in :mod:`problems.schema`, docs/problems.md).
+
+:func:`load_problems` validates the whole file before returning anything: first the
+structure (pydantic), then what needs the robot (robot name or URDF, frames, q0 length).
+Every error found is reported at once, each naming the file, the problem and the field;
+no problem of a file with an error is returned, so nothing is run from it.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import yaml
+from pydantic import ValidationError
+
+from problems.exceptions import ProblemDefinitionError, UnknownRobotError
+from problems.problem import Problem
+from problems.robot import Robot
+from problems.robots import ROBOTS, get_robot
+from problems.schema import FORMAT_NAME, FORMAT_VERSION, ProblemFile, ProblemSpec, RobotSpec
+from problems.springs import spring_rules
+from problems.stopping import StoppingRule
+from problems.target import Target
+
+_FIELD_IN_MESSAGE = re.compile(r"^(?:Value error, )?([A-Za-z_][\w.\[\]]*): (.*)$", re.S)
+_URDF_SPECS: weakref.WeakKeyDictionary[Robot, dict[str, Any]] = weakref.WeakKeyDictionary()
+
+
+@dataclass(frozen=True)
+class FileIssue:
+    """One validation error: which problem (id or ``problems[i]``), which field, what."""
+
+    problem: str
+    field: str
+    message: str
+
+
+class ProblemFileError(ProblemDefinitionError):
+    """A problem file failed validation; ``issues`` lists every error found.
+
+    Attributes:
+        path: The file.
+        issues: All errors, each naming problem and field.
+    """
+
+    def __init__(self, path: Path | str, issues: Sequence[FileIssue]) -> None:
+        self.path = Path(path)
+        self.issues = tuple(issues)
+        lines = [
+            f"{self.path}: problem {i.problem}: field {i.field or '(file)'}: {i.message}"
+            for i in self.issues
+        ]
+        header = f"{len(self.issues)} error(s) in problem file {self.path}"
+        ValueError.__init__(self, header + "\n  " + "\n  ".join(lines))
+        self.field = self.issues[0].field if self.issues else ""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+def _dotted(loc: Sequence[str | int]) -> str:
+    text = ""
+    for part in loc:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text
+
+
+def _problem_label(raw: Any, index: int) -> str:
+    problems = raw.get("problems") if isinstance(raw, dict) else None
+    entry = problems[index] if isinstance(problems, list) and index < len(problems) else None
+    pid = entry.get("id") if isinstance(entry, dict) else None
+    return f"{pid!r} (problems[{index}])" if isinstance(pid, str) else f"problems[{index}]"
+
+
+def _structure_issues(error: ValidationError, raw: Any) -> list[FileIssue]:
+    issues = []
+    for item in error.errors():
+        loc = list(item["loc"])
+        message = item["msg"]
+        if len(loc) >= 2 and loc[0] == "problems" and isinstance(loc[1], int):
+            problem, field = _problem_label(raw, loc[1]), _dotted(loc[2:])
+        else:
+            problem, field = "-", _dotted(loc)
+        match = _FIELD_IN_MESSAGE.match(message)
+        if match:  # model-level validators name the field in the message
+            inner, message = match.groups()
+            field = f"{field}.{inner}" if field else inner
+        elif message.startswith("Value error, "):
+            message = message[len("Value error, ") :]
+        if item["type"] == "missing":
+            message = "required field is missing"
+        issues.append(FileIssue(problem, field, message))
+    return issues
+
+
+def read_raw(path: Path) -> Any:
+    """The parsed YAML or JSON document (by extension; YAML otherwise)."""
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ProblemFileError(path, [FileIssue("-", "", f"cannot read: {exc}")]) from None
+    try:
+        return json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+    except (ValueError, yaml.YAMLError) as exc:
+        raise ProblemFileError(path, [FileIssue("-", "", f"not valid YAML/JSON: {exc}")]) from None
+
+
+def _urdf_robot(spec: RobotSpec, base: Path, cache: dict) -> Robot:
+    path = (base / spec.urdf).resolve()
+    key = (str(path), spec.name, tuple(spec.frames), tuple(spec.locked_joints), spec.reach)
+    key += (spec.length_unit or "m",)
+    if key not in cache:
+        robot = Robot.from_urdf(
+            path,
+            name=spec.name,
+            frames=spec.frames,
+            length_unit=spec.length_unit or "m",
+            reach=spec.reach,
+            locked_joints=spec.locked_joints,
+        )
+        _URDF_SPECS[robot] = spec.model_dump(exclude_none=True) | {"urdf": str(path)}
+        cache[key] = robot
+    return cache[key]
+
+
+def _robot(spec: RobotSpec, base: Path, cache: dict) -> Robot:
+    if spec.urdf is not None:
+        try:
+            return _urdf_robot(spec, base, cache)
+        except ProblemDefinitionError:
+            raise
+        except Exception as exc:  # Pinocchio's URDF parser raises plain exceptions
+            raise ProblemDefinitionError("robot.urdf", f"cannot load {spec.urdf}: {exc}") from None
+    try:
+        robot = get_robot(spec.name)
+    except UnknownRobotError as exc:
+        raise ProblemDefinitionError("robot.name", str(exc)) from None
+    if spec.length_unit is not None and spec.length_unit != robot.length_unit:
+        raise ProblemDefinitionError(
+            "robot.length_unit",
+            f"robot {robot.name!r} is in {robot.length_unit}, the file says {spec.length_unit}",
+        )
+    return robot
+
+
+def _rotation(target: Any) -> np.ndarray | None:
+    if target.rotation is not None:
+        return np.array(target.rotation, dtype=float)
+    if target.quaternion is not None:
+        x, y, z, w = target.quaternion
+        return pin.Quaternion(w, x, y, z).normalized().toRotationMatrix()
+    return None
+
+
+def _build(spec: ProblemSpec, base: Path, cache: dict) -> Problem:
+    robot = _robot(spec.robot, base, cache)
+    for i, target in enumerate(spec.targets):
+        robot.frame_id(target.frame, f"targets[{i}].frame")
+    if len(spec.q0) != robot.nq:
+        raise ProblemDefinitionError(
+            "q0", f"robot {robot.name!r} has {robot.nq} joints, got {len(spec.q0)} values"
+        )
+    rules = spring_rules(robot.reach)
+    targets = []
+    for i, t in enumerate(spec.targets):
+        rotation = _rotation(t)
+        paper = spec.springs == "paper"
+        kf = rules.kf if paper else t.kf
+        km = (rules.km if rotation is not None else 0.0) if paper else (t.km or 0.0)
+        try:
+            targets.append(Target(t.frame, np.array(t.position), rotation, kf, km, t.level, t.name))
+        except ProblemDefinitionError as exc:
+            field = f"targets[{i}].{exc.field.split('.')[-1]}"
+            raise ProblemDefinitionError(field, _message(exc)) from None
+    s = spec.stopping
+    return Problem(
+        id=spec.id,
+        robot=robot,
+        targets=tuple(targets),
+        q0=np.array(spec.q0, dtype=float),
+        stopping=StoppingRule(s.energy_tol, s.position_tol, s.orientation_tol_deg, tuple(s.levels)),
+        max_iter=spec.max_iter,
+        damping=spec.damping if spec.damping is not None else rules.delta,
+        family=spec.family,
+        tags=tuple(spec.tags),
+        seed=spec.seed,
+        reference_level_energy=(
+            tuple(spec.reference_level_energy) if spec.reference_level_energy is not None else None
+        ),
+        description=spec.description,
+    )
+
+
+def _message(exc: ProblemDefinitionError) -> str:
+    text = str(exc)
+    return text[len(exc.field) + 2 :] if text.startswith(f"{exc.field}: ") else text
+
+
+def _field_of(exc: ProblemDefinitionError) -> str:
+    field = exc.field
+    return field.split(": ", 1)[1] if field.startswith("problem ") and ": " in field else field
+
+
+def load_problems(path: str | Path) -> list[Problem]:
+    """Every problem of the file, or :class:`ProblemFileError` listing every error."""
+    path = Path(path)
+    raw = read_raw(path)
+    try:
+        document = ProblemFile.model_validate(raw)
+    except ValidationError as exc:
+        raise ProblemFileError(path, _structure_issues(exc, raw)) from None
+    issues, problems, cache = [], [], {}
+    ids: set[str] = set()
+    for index, spec in enumerate(document.problems):
+        label = f"{spec.id!r} (problems[{index}])"
+        if spec.id in ids:
+            issues.append(FileIssue(label, "id", "duplicate problem id"))
+        ids.add(spec.id)
+        try:
+            problems.append(_build(spec, path.parent, cache))
+        except ProblemDefinitionError as exc:
+            issues.append(FileIssue(label, _field_of(exc), _message(exc)))
+    if issues:
+        raise ProblemFileError(path, issues)
+    return problems
+
+
+def _robot_entry(robot: Robot) -> dict[str, Any]:
+    if robot.name in ROBOTS and get_robot(robot.name) is robot:
+        return {"name": robot.name, "length_unit": robot.length_unit}
+    if robot in _URDF_SPECS:
+        return dict(_URDF_SPECS[robot])
+    if Path(robot.source).is_file():
+        return {
+            "urdf": str(Path(robot.source).resolve()),
+            "name": robot.name,
+            "length_unit": robot.length_unit,
+            "frames": list(robot.frames),
+            "reach": robot.reach,
+        }
+    raise ProblemDefinitionError("robot", f"robot {robot.name!r} is neither built in nor a URDF")
+
+
+def problem_entry(problem: Problem) -> dict[str, Any]:
+    """The file entry of ``problem``: explicit springs and damping, rotations as matrices."""
+    targets = []
+    for t in problem.targets:
+        entry: dict[str, Any] = {
+            "frame": t.frame,
+            "level": t.level,
+            "position": t.position.tolist(),
+        }
+        if t.rotation is not None:
+            entry["rotation"] = t.rotation.tolist()
+        entry |= {"kf": t.kf, "km": t.km, "name": t.name}
+        targets.append(entry)
+    s = problem.stopping
+    entry = {
+        "id": problem.id,
+        "family": problem.family,
+        "tags": list(problem.tags),
+        "seed": problem.seed,
+        "description": problem.description,
+        "robot": _robot_entry(problem.robot),
+        "q0": np.asarray(problem.q0, dtype=float).tolist(),
+        "springs": "explicit",
+        "targets": targets,
+        "stopping": {
+            "energy_tol": s.energy_tol,
+            "position_tol": s.position_tol,
+            "orientation_tol_deg": s.orientation_tol_deg,
+            "levels": list(s.levels),
+        },
+        "max_iter": problem.max_iter,
+        "damping": problem.damping,
+    }
+    if problem.reference_level_energy is not None:
+        entry["reference_level_energy"] = [
+            None if v is None else float(v) for v in problem.reference_level_energy
+        ]
+    return entry
+
+
+def dump_problems(problems: Sequence[Problem], path: str | Path) -> Path:
+    """Write ``problems`` to ``path`` (JSON if it ends in .json, YAML otherwise)."""
+    path = Path(path)
+    document = {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "problems": [problem_entry(p) for p in problems],
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix.lower() == ".json":
+        path.write_text(json.dumps(document, indent=1) + "\n")
+    else:
+        path.write_text(yaml.safe_dump(document, sort_keys=False, default_flow_style=None))
+    return path

@@ -1,0 +1,72 @@
+"""Misbehaving methods for the scaling tests: slow, hung, crashing workers.
+
+A module (not test-local classes) so that worker processes, forked or spawned (Dask), can
+import the classes by reference. Register them with :func:`register`.
+"""
+
+from __future__ import annotations
+
+import faulthandler
+import os
+import signal
+import time
+
+import numpy as np
+
+from methods import Method, Parameter, register_method
+from problems import Problem, Result, Status
+
+
+def _unchanged(problem: Problem) -> Result:
+    return Result(q=np.array(problem.q0, dtype=float), status=Status.MAX_ITER, iterations=0)
+
+
+class Slow(Method):
+    """Sleeps, then returns q0."""
+
+    name = "test_slow"
+    parameters = {"delay": Parameter(0.05, "sleep before returning, s")}
+
+    def solve(self, problem: Problem) -> Result:
+        time.sleep(self.params["delay"])
+        return _unchanged(problem)
+
+
+class Hang(Method):
+    """Never returns in any reasonable time."""
+
+    name = "test_hang"
+    parameters = {}
+
+    def solve(self, problem: Problem) -> Result:
+        time.sleep(3600)
+        return _unchanged(problem)
+
+
+class Segfault(Method):
+    """Kills its own process with SIGSEGV, as a crashing native solver would."""
+
+    name = "test_segfault"
+    parameters = {}
+
+    def solve(self, problem: Problem) -> Result:
+        faulthandler.disable()  # no traceback dump from pytest's handler on the test's stderr
+        os.kill(os.getpid(), signal.SIGSEGV)
+        time.sleep(10)
+        return _unchanged(problem)
+
+
+class Exit(Method):
+    """Leaves the process at once, without cleanup."""
+
+    name = "test_exit"
+    parameters = {}
+
+    def solve(self, problem: Problem) -> Result:
+        os._exit(3)
+
+
+def register() -> None:
+    """Register every method of this module (idempotent)."""
+    for cls in (Slow, Hang, Segfault, Exit):
+        register_method(cls, origin="tests/scaling_methods.py")

@@ -1,0 +1,78 @@
+"""``ikbench run/list --plugin FILE`` end to end: bad solves become rows, the run goes on."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from _plugin_sources import MISBEHAVING, sandbox_registry, write_plugin
+
+from bench.cli import main
+from problems import paper_problems
+
+__all__ = ("sandbox_registry",)
+
+pytestmark = pytest.mark.usefixtures("sandbox_registry")
+
+
+@pytest.fixture
+def plugin_file(tmp_path: Path) -> Path:
+    return write_plugin(tmp_path, "misbehaving", MISBEHAVING)
+
+
+def test_run_records_every_failure_of_a_plugin_and_goes_on(tmp_path, plugin_file) -> None:
+    methods = ["plugin_raises", "plugin_wrong_size", "plugin_not_finite", "plugin_not_a_result"]
+    args = ["run", "--suite", "paper", "--plugin", str(plugin_file), "--out", str(tmp_path)]
+    for method in [*methods, "plugin_fine:gain=2.0"]:
+        args += ["--method", method]
+    assert main([*args, "--quiet", "--no-report"]) == 0
+    frame = pd.read_csv(tmp_path / "results.csv", keep_default_na=False)
+    assert len(frame) == len(paper_problems()) * (len(methods) + 1)
+    by_method = {name: group for name, group in frame.groupby("method")}
+    where = f"(plugin file {str(plugin_file.resolve())!r})"
+    expected = {
+        "plugin_raises": ("error", "raised RuntimeError: deliberate failure in plugin solve"),
+        "plugin_wrong_size": ("error", "returned q of shape (11,), expected (9,)"),
+        "plugin_not_finite": ("diverged", "returned a non-finite q (9 of 9 entries)"),
+        "plugin_not_a_result": ("error", "returned ndarray, not a Result"),
+    }
+    for name, (status, text) in expected.items():
+        rows = by_method[name]
+        assert set(rows["status"]) == {status}, name
+        for message in rows["message"]:
+            assert text in message and where in message and f"method {name!r}" in message
+    fine = by_method["plugin_fine"]  # the run went on: the good plugin method solved
+    tests = fine[fine["problem_id"] != "paper/singular"]
+    assert (tests["status"] == "converged").all() and tests["verified"].all()
+    assert set(fine["params"]) == {"gain=2.0"}
+
+
+def test_list_shows_plugin_methods_with_their_origin(plugin_file, capsys) -> None:
+    assert main(["list", "--plugin", str(plugin_file)]) == 0
+    out = capsys.readouterr().out
+    assert f"plugin_fine  [plugin file {str(plugin_file.resolve())!r}]" in out
+    assert "      gain = 1.0" in out
+
+
+@pytest.mark.parametrize(
+    ("source", "fragment"),
+    [
+        ("import not_a_module_anywhere_xyz\n", "failed to import: ModuleNotFoundError"),
+        (
+            "class Dup:\n    name = 'spring'\n    parameters = {}\n    def solve(self, p): ...\n",
+            "method name 'spring' already exists",
+        ),
+        ("class Half:\n    name = 'half'\n    parameters = {}\n    solve = 3\n", "no solve"),
+    ],
+)
+def test_a_bad_plugin_stops_the_cli_with_a_message_naming_it(
+    tmp_path, capsys, source, fragment
+) -> None:
+    path = write_plugin(tmp_path, "bad", source)
+    code = main(["run", "--plugin", str(path), "--out", str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith("ikbench: error: plugin file") and str(path.resolve()) in err
+    assert fragment in err
+    assert not (tmp_path / "out" / "results.csv").exists()

@@ -1,0 +1,95 @@
+"""The SciPy reference solver: exact gradients, known optima, certified bounds, the cache."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from bench.runner import solve_one
+from methods.registry import parse_method_spec
+from problems import ReferenceSettings, evaluate, generate, paper_problems
+from problems import reference as reference_module
+from problems.bounds import frame_distance_bound, frame_reach_bound
+from problems.reference import _Energies, reference_for, solve_reference, with_reference
+
+CHEAP = ReferenceSettings(n_starts=2, max_iter=200)
+
+
+def test_energy_gradients_match_finite_differences():
+    problem = generate("multilevel", 3, seed=4)[2]  # panda: position and full-pose targets
+    energies = _Energies(problem)
+    q = np.array(problem.q0) + 0.05
+    h = 1e-7
+    for level in range(problem.n_levels):
+        analytic = energies.gradient(q, level)
+        numeric = np.array(
+            [
+                (energies.energy(q + h * e, level) - energies.energy(q - h * e, level)) / (2 * h)
+                for e in np.eye(len(q))
+            ]
+        )
+        assert np.max(np.abs(analytic - numeric)) <= 1e-5 * np.max(np.abs(numeric))
+
+
+def test_reference_finds_the_analytic_optimum_of_the_singular_test():
+    singular = paper_problems()[-1]
+    analytic = singular.reference_level_energy[0]
+    unknown = dataclasses.replace(singular, reference_level_energy=None)
+    found = solve_reference(unknown, CHEAP)
+    assert found.level_energy[0] == pytest.approx(analytic, rel=1e-6)
+    assert found.level_energy[1] > 0
+    at_q = evaluate(unknown, found.q).level_energy
+    assert at_q[0] <= analytic * (1 + 1e-5)
+    assert at_q[1] == pytest.approx(found.level_energy[1], rel=1e-9)
+
+
+def test_conflict_reference_respects_the_certified_lower_bound():
+    problems = generate("conflict", 4, seed=0)  # paper9, paper9-planar, panda, ur5
+    for problem in (problems[0], problems[3]):
+        reference = solve_reference(problem, CHEAP)
+        assert reference.level_energy[0] == 0.0  # known by construction
+        anchor, low = problem.targets[0], problem.targets[1]
+        bound = frame_distance_bound(problem.robot.model, low.frame, anchor.frame)
+        excess = np.linalg.norm(low.position - anchor.position) - bound
+        lower_bound = 0.5 * low.kf * excess**2
+        assert reference.level_energy[1] >= 0.99 * lower_bound > 0
+        level0 = evaluate(problem, reference.q).target_position_error[0]
+        assert level0 * problem.robot.mm_per_unit < 1e-2  # level 0 kept at its optimum
+
+
+def test_unreachable_reference_is_at_least_the_reach_gap():
+    problem = generate("unreachable", 4, seed=1)[3]  # ur5
+    reference = solve_reference(problem, CHEAP)
+    target = problem.targets[0]
+    gap = np.linalg.norm(target.position) - frame_reach_bound(problem.robot.model, target.frame)
+    assert reference.level_energy[0] >= 0.5 * target.kf * gap**2
+
+
+def test_references_are_cached_and_known_entries_kept(tmp_path, monkeypatch):
+    monkeypatch.setenv("IKBENCH_CACHE", str(tmp_path))
+    singular = paper_problems()[-1]
+    first = reference_for(singular, CHEAP)
+    files = list((tmp_path / "references").glob(f"{singular.content_hash()}-*.json"))
+    assert len(files) == 1
+
+    def fail(*args, **kwargs):
+        raise AssertionError("the cache was not used")
+
+    monkeypatch.setattr(reference_module, "solve_reference", fail)
+    assert reference_for(singular, CHEAP).level_energy == first.level_energy
+    attached = with_reference(singular, CHEAP)
+    assert attached.reference_level_energy[0] == singular.reference_level_energy[0]
+    assert attached.reference_level_energy[1] == first.level_energy[1]
+    assert attached.content_hash() == singular.content_hash()
+
+
+def test_rows_carry_the_per_level_optimality_gap(tmp_path, monkeypatch):
+    monkeypatch.setenv("IKBENCH_CACHE", str(tmp_path))
+    problem = with_reference(generate("conflict", 1, seed=0)[0], CHEAP)
+    row = solve_one(problem, parse_method_spec("spring_zeta")).row
+    for level in range(problem.n_levels):
+        reference = problem.reference_level_energy[level]
+        assert row[f"energy_ref_l{level}"] == reference
+        assert row[f"energy_gap_l{level}"] == pytest.approx(row[f"energy_l{level}"] - reference)

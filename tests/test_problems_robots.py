@@ -1,0 +1,70 @@
+"""Built-in robots: example-robot-data located through the package, plain joints, limits."""
+
+from __future__ import annotations
+
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from problems import ROBOTS, SHIPPED_ROBOTS, URDF_ROBOTS, get_robot
+from problems.layouts import LAYOUTS
+from problems.urdf_robots import example_robot_data_dir, example_robot_urdf
+
+PLAIN_JOINTS = ("JointModelR", "JointModelP")  # revolute (any axis) and prismatic
+
+
+def test_example_robot_data_is_found_through_the_installed_distribution():
+    root = example_robot_data_dir()
+    dist = metadata.distribution("example-robot-data")
+    located = {Path(str(f.locate())).resolve() for f in dist.files or []}
+    for spec in URDF_ROBOTS.values():
+        path = example_robot_urdf(spec.urdf)
+        assert path.resolve() in located
+        assert path.is_relative_to(root)
+
+
+@pytest.mark.parametrize("name", sorted(URDF_ROBOTS))
+def test_urdf_robots_load_with_limits_and_plain_joints(name):
+    robot = get_robot(name)
+    assert robot.length_unit == "m"
+    assert robot.model.nq == robot.model.nv
+    assert robot.has_limits
+    assert np.all(np.isfinite(robot.lower_limits)) and np.all(np.isfinite(robot.upper_limits))
+    assert np.all(robot.lower_limits < robot.upper_limits)
+    for joint in robot.model.joints[1:]:
+        assert joint.shortname().startswith(PLAIN_JOINTS), joint.shortname()
+    assert robot.source == f"example-robot-data:{URDF_ROBOTS[name].urdf}"
+    assert 0.3 < robot.reach < 2.0  # metres: a sanity range for arms and an upper body
+
+
+def test_locked_joints_are_removed():
+    assert get_robot("panda").nq == 7
+    assert not any("finger" in j for j in get_robot("panda").joint_names)
+    assert get_robot("ur5").nq == 6
+    g1 = get_robot("g1")
+    assert g1.nq == 17 and not any(k in j for j in g1.joint_names for k in ("hip", "knee", "ankle"))
+
+
+def test_every_shipped_robot_has_a_layout_whose_frames_exist():
+    assert set(SHIPPED_ROBOTS) <= set(ROBOTS)
+    for name in SHIPPED_ROBOTS:
+        robot = get_robot(name)
+        for layout in LAYOUTS[name].values():
+            for spec in layout:
+                robot.frame_id(spec.frame)
+
+
+def test_multi_end_effector_robot_moves_both_hands_independently():
+    robot = get_robot("g1")
+    data = robot.model.createData()
+    q = np.zeros(robot.nq)
+    pin.framesForwardKinematics(robot.model, data, q)
+    left = data.oMf[robot.frame_id("left_rubber_hand")].translation.copy()
+    right = data.oMf[robot.frame_id("right_rubber_hand")].translation.copy()
+    q[robot.joint_names.index("right_elbow_joint")] = 1.0
+    pin.framesForwardKinematics(robot.model, data, q)
+    assert np.allclose(data.oMf[robot.frame_id("left_rubber_hand")].translation, left)
+    assert not np.allclose(data.oMf[robot.frame_id("right_rubber_hand")].translation, right)

@@ -1,0 +1,199 @@
+"""summary.csv, performance profiles and the self-contained HTML report."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from _report_data import (
+    PAPER_METHODS,
+    SYNTHETIC_FAMILIES,
+    run_paper,
+    synthetic_results,
+)
+
+from bench.cli import main
+from bench.postures import posture
+from bench.profiles import cost_matrix, performance_profile, performance_ratios
+from bench.report import SECTION_TITLES, load_results, rebuild_report
+from bench.report_blocks import NO_DATA
+from bench.rows import parse_vector
+from bench.summary import SGM_SHIFT_S, shifted_geometric_mean, summary_table
+from problems import paper_problems
+
+PAPER_SECTIONS = ("table2", "alpha", "convergence", "postures")
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory) -> Path:
+    """A real ``ikbench run`` of the paper suite (a few variants), report included."""
+    return run_paper(tmp_path_factory.mktemp("paper")).parent
+
+
+@pytest.fixture(scope="module")
+def synthetic_report(tmp_path_factory) -> Path:
+    """report.html of a synthetic CSV with several families and robots, no run.json."""
+    out = tmp_path_factory.mktemp("synthetic")
+    synthetic_results().to_csv(out / "results.csv", index=False)
+    assert main(["report", str(out / "results.csv")]) == 0
+    return out
+
+
+class _Page(HTMLParser):
+    """Sections, figures and every attribute of a report page."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.tags: list[tuple[str, dict[str, str | None]]] = []
+        self.sections: dict[str, str] = {}
+        self.figures: list[dict[str, int]] = []
+        self._section = ""
+        self._text: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        attributes = dict(attrs)
+        self.tags.append((tag, attributes))
+        if tag == "section":
+            self._section = attributes.get("id") or ""
+            self.sections[self._section] = ""
+        if tag == "figure" and "plot" in (attributes.get("class") or ""):
+            self.figures.append({"svg": 0})
+        if tag == "svg" and self.figures:
+            self.figures[-1]["svg"] += 1
+
+    def handle_data(self, data):
+        if self._section:
+            self.sections[self._section] += data
+
+
+def parse(html: str) -> _Page:
+    page = _Page()
+    page.feed(html)
+    return page
+
+
+def test_run_writes_csv_summary_and_report(paper_run):
+    for name in ("results.csv", "run.json", "summary.csv", "report.html"):
+        assert (paper_run / name).is_file(), name
+    summary = pd.read_csv(paper_run / "summary.csv")
+    assert set(summary["method_label"]) == set(PAPER_METHODS)
+
+
+def test_report_rebuilds_identically_from_the_csv(paper_run, tmp_path):
+    assert main(["report", str(paper_run / "results.csv"), "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "report.html").read_text() == (paper_run / "report.html").read_text()
+    assert (tmp_path / "summary.csv").read_text() == (paper_run / "summary.csv").read_text()
+
+
+def test_every_section_title_is_present(paper_run, synthetic_report):
+    for directory in (paper_run, synthetic_report):
+        html = (directory / "report.html").read_text()
+        for title in SECTION_TITLES:
+            assert f"<h2>{title}</h2>" in html, (directory, title)
+
+
+def test_paper_sections_have_data_and_missing_families_say_so(paper_run):
+    page = parse((paper_run / "report.html").read_text())
+    for key in PAPER_SECTIONS:
+        assert NO_DATA not in page.sections[key], key
+    assert NO_DATA in page.sections["priority-gap"]  # the paper run has no conflict rows
+
+
+def test_synthetic_families_fill_the_family_sections(synthetic_report):
+    page = parse((synthetic_report / "report.html").read_text())
+    for key in PAPER_SECTIONS:
+        assert NO_DATA in page.sections[key], key
+    for key in ("summary", "profiles", "tolerance"):
+        for family in SYNTHETIC_FAMILIES:
+            assert f"Family: {family}" in page.sections[key], (key, family)
+    assert NO_DATA not in page.sections["priority-gap"]
+    assert "run.json was not found" in page.sections["run-metadata"]
+
+
+@pytest.mark.parametrize("which", ["paper_run", "synthetic_report"])
+def test_figures_are_inline_svg_and_nothing_is_external(which, request):
+    html = (request.getfixturevalue(which) / "report.html").read_text()
+    page = parse(html)
+    assert page.figures, "the report has no figure"
+    assert all(f["svg"] == 1 for f in page.figures)
+    tags = {tag for tag, _ in page.tags}
+    assert not tags & {"img", "script", "link", "iframe", "object", "embed"}
+    for tag, attributes in page.tags:
+        for name in ("src", "href", "xlink:href"):
+            value = attributes.get(name)
+            assert value is None or value.startswith("#"), (tag, name, value)
+    assert "url(http" not in html and "@import" not in html
+    ids = [a["id"] for _, a in page.tags if a.get("id")]
+    assert len(ids) == len(set(ids)), "element ids repeat across figures"
+
+
+def test_report_without_run_json_degrades(paper_run, tmp_path):
+    shutil.copy(paper_run / "results.csv", tmp_path / "results.csv")
+    _, html = rebuild_report(tmp_path / "results.csv", tmp_path)
+    page = parse(html.read_text())
+    assert "run.json was not found" in page.sections["run-metadata"]
+    assert "date_utc" not in page.sections["run-metadata"]
+    with_metadata = parse((paper_run / "report.html").read_text()).sections["run-metadata"]
+    assert json.loads((paper_run / "run.json").read_text())["date_utc"] in with_metadata
+
+
+def test_summary_matches_the_rows(paper_run):
+    results = load_results(paper_run / "results.csv")
+    summary = summary_table(results)
+    assert len(summary) == results.groupby(["family", "robot", "method", "params"]).ngroups
+    for _, row in summary.iterrows():
+        rows = results[results["method_label"] == row["method_label"]]
+        assert row["problems"] == rows["problem_id"].nunique()
+        assert row["success_rate"] == pytest.approx(rows["verified"].mean())
+        assert row["iterations_median"] == rows["iterations"].median()
+        assert row["iterations_max"] == rows["iterations"].max()
+        expected = math.exp(np.log(rows["wall_time_s"] + SGM_SHIFT_S).mean()) - SGM_SHIFT_S
+        assert row["wall_time_sgm_s"] == pytest.approx(expected)
+        assert row["pos_err_mm_l0_median"] == pytest.approx(rows["pos_err_mm_l0"].median())
+    assert summary["wall_time_sgm_ratio_to_best"].min() == pytest.approx(1.0)
+    assert (summary["wall_time_sgm_shift_s"] == SGM_SHIFT_S).all()
+
+
+def test_shifted_geometric_mean():
+    assert shifted_geometric_mean(np.array([1.0, 4.0]), 0.0) == pytest.approx(2.0)
+    assert shifted_geometric_mean(np.array([1.0, 4.0]), 1.0) == pytest.approx(math.sqrt(10) - 1)
+    assert math.isnan(shifted_geometric_mean(np.array([np.nan]), 1.0))
+
+
+def test_performance_profile_counts_failures_as_never_solved():
+    results = pd.DataFrame(
+        {
+            "problem_id": ["p1", "p1", "p2", "p2", "p3", "p3"],
+            "method_label": ["a", "b"] * 3,
+            "wall_time_s": [1.0, 2.0, 3.0, 1.0, 1.0, 1.0],
+            "iterations": [1, 2, 3, 1, 1, 1],
+            "verified": [True, True, True, True, False, False],
+        }
+    )
+    ratios = performance_ratios(cost_matrix(results, "wall_time_s"))
+    assert ratios.loc["p1", "b"] == pytest.approx(2.0) and ratios.loc["p2", "a"] == 3.0
+    assert np.isinf(ratios.loc["p3"]).all()
+    profile = performance_profile(ratios, np.array([1.0, 2.0, 3.0, 1e9]))
+    assert profile["a"].tolist() == pytest.approx([1 / 3, 1 / 3, 2 / 3, 2 / 3])
+    assert profile["b"].tolist() == pytest.approx([1 / 3, 2 / 3, 2 / 3, 2 / 3])
+
+
+def test_csv_holds_targets_and_the_posture_matches_the_evaluator(paper_run):
+    results = load_results(paper_run / "results.csv")
+    problems = {p.id: p for p in paper_problems()}
+    for _, row in results.iterrows():
+        problem = problems[row["problem_id"]]
+        for i, target in enumerate(problem.targets):
+            np.testing.assert_allclose(parse_vector(row[f"t{i}_target_mm"]), target.position)
+        pose = posture(row)
+        assert pose is not None
+        errors = np.linalg.norm(pose.frames_mm - pose.targets_mm, axis=1)
+        expected = [row[f"t{i}_pos_err_mm"] for i in range(len(problem.targets))]
+        np.testing.assert_allclose(errors, expected, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(pose.chain_mm[-1], pose.frames_mm[0], atol=1e-9)  # ee

@@ -1,0 +1,227 @@
+"""Executors, resumable runs, time limits and crash isolation (issue 7)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import scaling_methods
+
+from bench.cli import main
+from bench.executors import (
+    DaskExecutor,
+    ExecutorError,
+    ProcessExecutor,
+    SerialExecutor,
+    local_cluster,
+    make_executor,
+)
+from bench.isolation import Job
+from bench.overhead import format_overhead_table, measure_overhead
+from bench.runner import results_frame, run_jobs
+from bench.speed import available_variants
+from bench.store import STORE_NAME, ResultStore, StoreError, read_rows, row_key
+from methods import parse_method_spec
+from problems import Status, build_suite
+
+TIMING = ["wall_time_s", "time_per_iter_s"]
+TESTS_DIR = Path(__file__).parent
+REPO = TESTS_DIR.parent
+
+scaling_methods.register()
+
+
+def paper_jobs(*specs: str) -> list[Job]:
+    variants = [parse_method_spec(s) for s in specs]
+    return [("paper", p, v) for p in build_suite("paper") for v in variants]
+
+
+def untimed(frame: pd.DataFrame) -> pd.DataFrame:
+    return frame.drop(columns=TIMING).reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def dask_address() -> Iterator[str]:
+    with local_cluster(2) as cluster:
+        yield cluster.scheduler_address
+
+
+@pytest.fixture(scope="module")
+def sample_jobs() -> list[Job]:
+    return paper_jobs("spring_zeta", "spring", "multiplier:alpha=0.5")
+
+
+@pytest.fixture(scope="module")
+def serial_frame(sample_jobs: list[Job]) -> pd.DataFrame:
+    return results_frame(run_jobs(sample_jobs, quiet=True))
+
+
+def test_workers_and_dask_give_the_serial_rows(
+    sample_jobs: list[Job], serial_frame: pd.DataFrame, dask_address: str
+) -> None:
+    assert dask_address.startswith("tcp://127.0.0.1:")
+    for executor in (ProcessExecutor(2), DaskExecutor(dask_address)):
+        frame = results_frame(run_jobs(sample_jobs, quiet=True, executor=executor))
+        pd.testing.assert_frame_equal(untimed(frame), untimed(serial_frame))
+        assert (frame["wall_time_s"] > 0).all()
+        assert len(executor.harness_time_s) == len(sample_jobs)
+
+
+def test_a_solve_over_the_time_limit_becomes_a_timeout_row(serial_frame: pd.DataFrame) -> None:
+    jobs = paper_jobs("spring_zeta", "test_hang")[:4]  # test1: sz, hang; test2: sz, hang
+    executor = make_executor(time_limit_s=0.5)
+    assert isinstance(executor, ProcessExecutor) and executor.workers == 1
+    frame = results_frame(run_jobs(jobs, quiet=True, executor=executor))
+    assert list(frame["status"])[1::2] == [Status.TIMEOUT] * 2
+    assert frame["message"][1].startswith("time limit of 0.5 s exceeded")
+    assert (frame["wall_time_s"][1::2] >= 0.5).all()
+    reference = serial_frame[serial_frame["method"] == "spring_zeta"].head(2)
+    pd.testing.assert_frame_equal(untimed(frame.iloc[0::2]), untimed(reference))
+
+
+def test_a_crashing_worker_becomes_an_error_row_and_the_run_goes_on(
+    serial_frame: pd.DataFrame,
+) -> None:
+    jobs = paper_jobs("spring_zeta", "test_segfault", "test_exit")
+    frame = results_frame(run_jobs(jobs, quiet=True, executor=ProcessExecutor(2)))
+    by_method = {m: group for m, group in frame.groupby("method")}
+    assert (by_method["test_segfault"]["status"] == Status.ERROR).all()
+    assert by_method["test_segfault"]["message"].str.contains("SIGSEGV").all()
+    assert by_method["test_exit"]["message"].str.contains("exit code 3").all()
+    reference = serial_frame[serial_frame["method"] == "spring_zeta"]
+    pd.testing.assert_frame_equal(untimed(by_method["spring_zeta"]), untimed(reference))
+
+
+def test_a_dask_worker_crash_becomes_an_error_row(dask_address: str) -> None:
+    jobs = paper_jobs("test_segfault", "spring_zeta")[:4]
+    frame = results_frame(run_jobs(jobs, quiet=True, executor=DaskExecutor(dask_address)))
+    assert list(frame["status"][0::2]) == [Status.ERROR] * 2
+    assert frame["message"][0].startswith("Dask worker died during the solve, also when run alone")
+    assert (frame["status"][1::2] == Status.CONVERGED).all()
+
+
+def _cli(*args: str) -> list[str]:
+    """``ikbench run`` in a fresh interpreter, with the test methods as a ``--plugin``."""
+    plugin = ["--plugin", "scaling_methods"]
+    return [sys.executable, "-m", "bench.cli", "run", "--quiet", "--suite", "paper", *plugin, *args]
+
+
+def _interrupt_after(command: list[str], rows: int, sig: int, out: Path) -> int:
+    """Start ``command``, send ``sig`` once the store holds ``rows`` rows; its exit code."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS_DIR), str(REPO)])}
+    process = subprocess.Popen(command, env=env, cwd=REPO)
+    store, deadline = out / STORE_NAME, time.monotonic() + 60
+    while time.monotonic() < deadline and process.poll() is None:
+        if store.is_file() and len(store.read_text().splitlines()) >= rows:
+            break
+        time.sleep(0.02)
+    process.send_signal(sig)
+    return process.wait(timeout=60)
+
+
+@pytest.mark.parametrize(
+    ("sig", "first", "second"),
+    [(signal.SIGINT, ["--workers", "2"], []), (signal.SIGKILL, [], ["--workers", "2"])],
+)
+def test_an_interrupted_run_resumes_without_duplicates_or_gaps(
+    tmp_path: Path, sig: int, first: list[str], second: list[str]
+) -> None:
+    specs = ["spring_zeta", "test_slow:delay=0.1", "test_slow:delay=0.12"]
+    methods = [arg for spec in specs for arg in ("--method", spec)]
+    jobs = paper_jobs(*specs)
+    code = _interrupt_after(_cli(*methods, "--out", str(tmp_path), *first), 4, sig, tmp_path)
+    assert code == (130 if sig == signal.SIGINT else -signal.SIGKILL)
+    saved = read_rows(tmp_path / STORE_NAME)
+    assert 4 <= len(saved) < len(jobs)
+    if sig == signal.SIGINT:  # Ctrl-C also writes results.csv with every finished row
+        assert len(pd.read_csv(tmp_path / "results.csv")) == len(saved)
+    env_cmd = _cli(*methods, "--resume", str(tmp_path), *second)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS_DIR), str(REPO)])}
+    subprocess.run(env_cmd, env=env, cwd=REPO, check=True, timeout=120)
+    rows = read_rows(tmp_path / STORE_NAME)
+    keys = [row_key(r) for r in rows]
+    assert len(keys) == len(set(keys)) == len(jobs)
+    assert rows[: len(saved)] == saved  # finished rows kept as they were, not redone
+    frame = pd.read_csv(tmp_path / "results.csv")
+    reference = pd.read_csv(_serial_csv(jobs, specs, tmp_path.parent / f"ref{sig}"))
+    pd.testing.assert_frame_equal(untimed(frame), untimed(reference))
+    meta = json.loads((tmp_path / "run.json").read_text())
+    assert meta["resumed_solves"] == len(saved)
+
+
+def _serial_csv(jobs: list[Job], specs: list[str], out: Path) -> Path:
+    methods = [arg for spec in specs for arg in ("--method", spec)]
+    assert main(["run", "--quiet", "--suite", "paper", *methods, "--out", str(out)]) == 0
+    return out / "results.csv"
+
+
+def test_store_ignores_a_truncated_last_line_and_refuses_a_missing_store(tmp_path: Path) -> None:
+    with pytest.raises(StoreError, match="cannot resume"):
+        ResultStore(tmp_path / "none", resume=True)
+    with ResultStore(tmp_path) as store:
+        store.append({"a": 1, "b": float("nan")})
+        store.append({"a": 2, "c": "x"})
+    path = tmp_path / STORE_NAME
+    path.write_text(path.read_text() + '{"a": 3, "b"')
+    store = ResultStore(tmp_path, resume=True)
+    store.close()
+    assert [r["a"] for r in store.rows] == [1, 2]
+    assert math.isnan(store.rows[0]["b"]) and store.rows[1] == {"a": 2, "c": "x"}
+    assert [r["a"] for r in read_rows(path)] == [1, 2]  # the truncated line was dropped
+    path.write_text('{"a": 1\n{"a": 2}\n')
+    with pytest.raises(StoreError, match=":1: not a JSON row"):
+        read_rows(path)
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"workers": 0}, "--workers must be >= 1"),
+        ({"time_limit_s": -1.0}, "--time-limit must be a positive"),
+        ({"dask": "local", "time_limit_s": 1.0}, "not supported with --dask"),
+    ],
+)
+def test_bad_executor_options_are_refused(options: dict, message: str) -> None:
+    with pytest.raises(ExecutorError, match=message):
+        make_executor(**options)
+
+
+def test_cli_reports_bad_options_and_records_the_executor(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["run", "--quiet", "--suite", "paper", "--workers", "0"]) == 2
+    assert "--workers must be >= 1" in capsys.readouterr().err
+    assert main(["run", "--quiet", "--suite", "paper", "--resume", str(tmp_path / "x")]) == 2
+    assert "cannot resume" in capsys.readouterr().err
+    args = ["run", "--quiet", "--suite", "paper", "--method", "spring_zeta", "--workers", "3"]
+    args += ["--out", str(tmp_path)]
+    assert main(args) == 0
+    meta = json.loads((tmp_path / "run.json").read_text())
+    assert (meta["executor"], meta["workers"]) == ("processes", 3)
+    if (os.cpu_count() or 1) < 3:
+        assert "3 workers on" in meta["timing_warning"]
+        assert "warning: 3 workers on" in capsys.readouterr().err
+    assert isinstance(make_executor(), SerialExecutor)
+
+
+def test_harness_overhead_is_measured_around_each_solve() -> None:
+    jobs = paper_jobs("spring_zeta", "test_slow:delay=0.02")[:4]
+    figure = measure_overhead(jobs, SerialExecutor())
+    assert figure.solves == 4 and figure.method_s >= 2 * 0.02
+    assert figure.harness_s >= figure.method_s and figure.elapsed_s >= figure.harness_s
+    assert "serial" in format_overhead_table([figure])
+
+
+def test_speed_report_skips_unregistered_methods_with_a_note() -> None:
+    variants, notes = available_variants(["spring_zeta", "no_such_method"])
+    assert [v.name for v in variants] == ["spring_zeta"]
+    assert notes == ["no_such_method: method not registered; skipped"]
