@@ -149,11 +149,16 @@ def print_paper_tables(frame) -> None:
         )
 
 
+def _first_line(text: str | None) -> str:
+    return (text or "").strip().splitlines()[0] if (text or "").strip() else ""
+
+
 def cmd_list(args: argparse.Namespace) -> int:
     print("Methods:")
     for name, cls in registered_methods().items():
         origin = method_origin(name)
-        print(f"  {name}" + (f"  [plugin {origin}]" if origin else ""))
+        description = getattr(cls, "description", "") or _first_line(cls.__doc__)
+        print(f"  {name}: {description}" + (f"  [plugin {origin}]" if origin else ""))
         for key, spec in dict(getattr(cls, "parameters", {}) or {}).items():
             if isinstance(spec, Parameter):
                 choices = f" (one of {', '.join(map(str, spec.choices))})" if spec.choices else ""

@@ -68,7 +68,7 @@ def build_row(
         "n_targets": len(problem.targets),
         "tags": " ".join(problem.tags),
         "seed": problem.seed if problem.seed is not None else "",
-        "stopping_rule": problem.stopping.describe(),
+        "stopping_rule": problem.stopping.describe(problem.robot.length_unit),
         "max_iter": problem.max_iter,
         "method": variant.name,
         "method_label": variant.label,

@@ -31,11 +31,35 @@ class Parameter:
         default: Default value; its type is the parameter's type.
         description: One line, with the unit where there is one.
         choices: Allowed values, if the parameter is categorical.
+        minimum: Smallest allowed numeric value (a non-numeric value such as ``"problem"``
+            is not range-checked).
+        maximum: Largest allowed numeric value.
+        exclusive_minimum: Whether ``minimum`` itself is excluded.
     """
 
     default: Any
     description: str = ""
     choices: tuple[Any, ...] | None = None
+    minimum: float | None = None
+    maximum: float | None = None
+    exclusive_minimum: bool = False
+
+    def check(self, method: str, key: str, value: Any) -> None:
+        """Raise :class:`MethodParameterError` naming ``key`` if ``value`` is not allowed."""
+        if self.choices is not None and value not in self.choices:
+            raise MethodParameterError(
+                f"method {method!r}: {key}={value!r} is not one of {self.choices}"
+            )
+        if not isinstance(value, int | float) or isinstance(value, bool):
+            return
+        low, high = self.minimum, self.maximum
+        too_low = low is not None and (value <= low if self.exclusive_minimum else value < low)
+        if not math.isfinite(value) or too_low or (high is not None and value > high):
+            bound = "(" if self.exclusive_minimum else "["
+            interval = (
+                f"{bound}{'-inf' if low is None else low}, {'inf' if high is None else high}]"
+            )
+            raise MethodParameterError(f"method {method!r}: {key}={value!r} is not in {interval}")
 
 
 @runtime_checkable
@@ -57,7 +81,8 @@ def declared_defaults(method_cls: Any) -> dict[str, Any]:
 
 
 def resolve_parameters(method_cls: Any, overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """Declared defaults updated with ``overrides``; unknown names and bad choices raise."""
+    """Declared defaults updated with ``overrides``; unknown names, bad choices and
+    out-of-range values raise :class:`MethodParameterError` naming the parameter."""
     params = declared_defaults(method_cls)
     unknown = sorted(set(overrides) - set(params))
     if unknown:
@@ -67,14 +92,8 @@ def resolve_parameters(method_cls: Any, overrides: Mapping[str, Any]) -> dict[st
         )
     params.update(overrides)
     for key, spec in dict(getattr(method_cls, "parameters", {}) or {}).items():
-        if (
-            isinstance(spec, Parameter)
-            and spec.choices is not None
-            and params[key] not in spec.choices
-        ):
-            raise MethodParameterError(
-                f"method {method_cls.name!r}: {key}={params[key]!r} is not one of {spec.choices}"
-            )
+        if isinstance(spec, Parameter):
+            spec.check(method_cls.name, key, params[key])
     return params
 
 
@@ -85,6 +104,7 @@ class Method:
     """
 
     name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
     parameters: ClassVar[Mapping[str, Parameter]] = {}
 
     def __init__(self, **overrides: Any) -> None:

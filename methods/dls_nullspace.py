@@ -61,10 +61,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve, lstsq, svd
 
-from methods.base import Method, MethodParameterError, Parameter, iterate
+from methods.base import Method, Parameter, iterate
 from methods.weighted_levels import WeightedLevels, cap_step
 from problems import Problem, Result, TaskStack
 
+NUMERIC_PARAMETERS = ("damping_factor", "threshold", "gain", "max_step")
 RANK_RCOND = 1e-10  # relative singular-value cut-off of the null-space projectors
 
 
@@ -125,33 +126,24 @@ class DlsNullspace(Method):
             ("fixed", "manipulability", "sigma_min", "energy"),
         ),
         "damping_factor": Parameter(
-            1.0, "lambda^2 (fixed) or lambda_max^2 (adaptive rules) in units of delta (Eq. 38)"
+            1.0,
+            "lambda^2 (fixed) or lambda_max^2 (adaptive rules) in units of delta (Eq. 38)",
+            minimum=0.0,
         ),
         "threshold": Parameter(
-            1.0, "eps / lambda_max, where the adaptive rules start damping (unitless)"
+            1.0,
+            "eps / lambda_max, where the adaptive rules start damping (unitless)",
+            minimum=0.0,
+            exclusive_minimum=True,
         ),
-        "gain": Parameter(1.0, "step gain gamma of q <- q + gamma dq"),
-        "max_step": Parameter(0.0, "cap on the largest joint step, rad; 0 = no cap"),
+        "gain": Parameter(
+            1.0, "step gain gamma of q <- q + gamma dq", minimum=0.0, exclusive_minimum=True
+        ),
+        "max_step": Parameter(0.0, "cap on the largest joint step, rad; 0 = no cap", minimum=0.0),
     }
 
-    def _checked(self) -> dict[str, float]:
-        """Numeric parameters as floats; out-of-range values raise, naming the parameter."""
-        values = {k: float(self.params[k]) for k in ("damping_factor", "threshold", "gain")}
-        values["max_step"] = float(self.params["max_step"])
-        for key, ok in (
-            ("damping_factor", values["damping_factor"] >= 0),
-            ("threshold", values["threshold"] > 0),
-            ("gain", values["gain"] > 0),
-            ("max_step", values["max_step"] >= 0),
-        ):
-            if not (ok and np.isfinite(values[key])):
-                raise MethodParameterError(
-                    f"method {self.name!r}: {key}={self.params[key]!r} is out of range"
-                )
-        return values
-
     def solve(self, problem: Problem) -> Result:
-        values = self._checked()
+        values = {k: float(self.params[k]) for k in NUMERIC_PARAMETERS}
         rule, chiaverini = self.params["damping_rule"], self.params["variant"] == "chiaverini"
         energy_rule = rule == "energy"
         lambda_max_sq = values["damping_factor"] * problem.damping

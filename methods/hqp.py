@@ -41,7 +41,7 @@ import qpsolvers
 from scipy.linalg import null_space
 from scipy.sparse import csc_matrix
 
-from methods.base import Method, MethodParameterError, Parameter, iterate
+from methods.base import Method, Parameter, iterate
 from methods.recording_stack import RecordingStack
 from methods.weighted_levels import WeightedLevels
 from problems import Problem, Result, TaskStack
@@ -78,27 +78,21 @@ class Hqp(Method):
             "energy", "lambda_l^2: fixed, or plus V_l/2 of the level (Eq. 26)", ("fixed", "energy")
         ),
         "damping_factor": Parameter(
-            1.0, "fixed part of lambda_l^2 in units of delta (Eq. 38); dimensionless"
+            1.0,
+            "fixed part of lambda_l^2 in units of delta (Eq. 38); dimensionless",
+            minimum=0.0,
+            exclusive_minimum=True,
         ),
-        "gain": Parameter(1.0, "step gain of q <- q + gain dq"),
-        "max_step": Parameter(0.0, "bound on each joint step inside the QP, rad; 0 = none"),
+        "gain": Parameter(
+            1.0, "step gain of q <- q + gain dq", minimum=0.0, exclusive_minimum=True
+        ),
+        "max_step": Parameter(
+            0.0, "bound on each joint step inside the QP, rad; 0 = none", minimum=0.0
+        ),
     }
 
-    def _checked(self) -> dict[str, float]:
-        values = {k: float(self.params[k]) for k in ("damping_factor", "gain", "max_step")}
-        for key, ok in (
-            ("damping_factor", values["damping_factor"] > 0),
-            ("gain", values["gain"] > 0),
-            ("max_step", values["max_step"] >= 0),
-        ):
-            if not (ok and np.isfinite(values[key])):
-                raise MethodParameterError(
-                    f"method {self.name!r}: {key}={self.params[key]!r} is out of range"
-                )
-        return values
-
     def solve(self, problem: Problem) -> Result:
-        values = self._checked()
+        values = {k: float(self.params[k]) for k in ("damping_factor", "gain", "max_step")}
         solver, energy_rule = self.params["solver"], self.params["damping_rule"] == "energy"
         base_sq = values["damping_factor"] * problem.damping
         gain, max_step = values["gain"], values["max_step"]
@@ -134,7 +128,9 @@ class Hqp(Method):
                 stats["qp_solves"] += 1
                 if z is None:
                     raise HqpSolverError(f"{solver} found no solution at level {level}, k={k}")
-                x += Z @ z
+                # The solver meets the bounds only to its tolerance; clipping keeps z = 0
+                # strictly feasible for the next level, so round-off cannot make it infeasible.
+                x = np.clip(x + Z @ z, lo, up)
                 Z = Z @ null_space(AZ, rcond=NULL_SPACE_RCOND)
             return gain * x
 

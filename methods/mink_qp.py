@@ -89,35 +89,32 @@ class MinkQp(Method):
             ("weights", "constraint"),
         ),
         "level_weight_ratio": Parameter(
-            1e3, "energy weight of level l is ratio^-l (weights mode), dimensionless"
+            1e3,
+            "energy weight of level l is ratio^-l (weights mode), dimensionless",
+            minimum=0.0,
+            exclusive_minimum=True,
         ),
         "solver": Parameter("daqp", "QP solver used by mink through qpsolvers", MINK_SOLVERS),
         "lm_damping": Parameter(
-            0.25, "mink's LM damping, unitless; 1/4 gives the V/2 term of Eq. 26"
+            0.25, "mink's LM damping, unitless; 1/4 gives the V/2 term of Eq. 26", minimum=0.0
         ),
         "damping": Parameter(
             "problem", "mink's global damping, energy/rad^2; 'problem' = delta x lowest weight"
         ),
-        "limit_gain": Parameter(0.95, "mink.ConfigurationLimit gain in (0, 1]"),
+        "limit_gain": Parameter(
+            0.95,
+            "mink.ConfigurationLimit gain in (0, 1]",
+            minimum=0.0,
+            exclusive_minimum=True,
+            maximum=1.0,
+        ),
     }
 
     def _checked(self, problem: Problem) -> dict[str, float]:
-        """Numeric parameters as floats; out-of-range values raise, naming the parameter."""
+        """Numeric parameters as floats (ranges are checked when the variant is made)."""
         values = {
-            "level_weight_ratio": float(self.params["level_weight_ratio"]),
-            "lm_damping": float(self.params["lm_damping"]),
-            "limit_gain": float(self.params["limit_gain"]),
+            k: float(self.params[k]) for k in ("level_weight_ratio", "lm_damping", "limit_gain")
         }
-        checks = [
-            ("level_weight_ratio", values["level_weight_ratio"] > 0),
-            ("lm_damping", values["lm_damping"] >= 0),
-            ("limit_gain", 0 < values["limit_gain"] <= 1),
-        ]
-        for key, ok in checks:
-            if not (ok and np.isfinite(values[key])):
-                raise MethodParameterError(
-                    f"method {self.name!r}: {key}={self.params[key]!r} is out of range"
-                )
         damping = global_damping(self.params["damping"], problem, values["level_weight_ratio"])
         if not (np.isfinite(damping) and damping >= 0):
             raise MethodParameterError(

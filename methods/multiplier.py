@@ -24,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from methods.base import Method, Parameter, iterate
-from methods.spring import DampedSpringStep, resolve_delta
+from methods.spring import DELTA_PARAMETER, DampedSpringStep, resolve_delta
 from problems import Problem, Result, TaskStack
 
 
@@ -32,11 +32,12 @@ class Multiplier(Method):
     """Sugihara's multiplier method with the alpha of Eq. 41."""
 
     name = "multiplier"
+    description = "Sugihara's multiplier method with gain alpha (Eq. 31-32, 41)"
     parameters = {
-        "alpha": Parameter(0.4, "multiplier gain alpha of Eq. 41 (Eq. 32 is alpha = 1)"),
-        "delta": Parameter(
-            "problem", "damping delta of Eq. 26 in energy units; 'problem' = Eq. 38 value"
+        "alpha": Parameter(
+            0.4, "multiplier gain alpha of Eq. 41 (Eq. 32 is alpha = 1)", minimum=0.0
         ),
+        "delta": DELTA_PARAMETER,
     }
 
     def solve(self, problem: Problem) -> Result:

@@ -23,6 +23,14 @@ class DampingNotPositiveDefiniteError(IkBenchError, ArithmeticError):
     """The Cholesky factorization of D_k failed (D_k not positive definite)."""
 
 
+DELTA_PARAMETER = Parameter(
+    "problem",
+    "damping delta of Eq. 26, energy unit; 'problem' = the problem's Eq. 38 value",
+    minimum=0.0,
+    exclusive_minimum=True,
+)
+
+
 def resolve_delta(value: Any, problem: Problem) -> float:
     """The damping constant delta: ``"problem"`` means the problem's Eq. 38 value."""
     return float(problem.damping if value in (None, "problem") else value)
@@ -60,10 +68,9 @@ class Spring(Method):
     """Non-prioritized virtual springs with joint damping (Table 1, Eq. 15, 20, 26, 27)."""
 
     name = "spring"
+    description = "virtual springs, Levenberg-Marquardt joint damping, no priorities (Table 1)"
     parameters = {
-        "delta": Parameter(
-            "problem", "damping delta of Eq. 26 in energy units; 'problem' = Eq. 38 value"
-        ),
+        "delta": DELTA_PARAMETER,
     }
 
     def solve(self, problem: Problem) -> Result:

@@ -10,11 +10,19 @@ by zeta_k, which decreases whenever the (scaled) energy stalls (Eq. 34). Exact s
    (k >= 1), else ``zeta_{k+1} = zeta_k``. Paper values: zeta_0 = 1, decrement = 1/4,
    ratio = 0.99.
 
-Three or more levels (Appendix 2 gives only the stacking): with ``level_scaling =
-"uniform"`` (default) every level below the top is scaled by the same zeta_k, as the
-two-level Eq. 33 reads; with ``"geometric"`` level l is scaled by zeta_k ** l, so lower
-levels fade faster than higher ones while zeta decreases. Both reduce to Eq. 33 for two
-levels. The stopping rule is always evaluated on the unscaled energies.
+Three or more levels (Appendix 2 gives only the stacking), ``level_scaling``:
+
+* ``"uniform"``: every level below the top is scaled by the same zeta_k, as the two-level
+  Eq. 33 reads (all lower levels fade together, so level 1 is given up as soon as level 2);
+* ``"geometric"``: level l is scaled by zeta_k ** l, so lower levels fade faster;
+* ``"sequential"`` (default): one schedule variable runs from (L - 1) zeta_0 down to 0 under
+  Eq. 34, and level l is scaled by ``clip(zeta_k - (l - 1) zeta_0, 0, zeta_0)``: the lowest
+  level fades first, the next one only once it is gone, and so on (a lexicographic order).
+  Measured on 40 ``multilevel`` problems (seed 3): 29 converged with ``sequential``,
+  none with ``uniform`` or ``geometric``.
+
+All three reduce to Eq. 33-34 for two levels. The stopping rule is always evaluated on the
+unscaled energies.
 """
 
 from __future__ import annotations
@@ -22,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from methods.base import Method, Parameter, iterate
-from methods.spring import DampedSpringStep, resolve_delta
+from methods.spring import DELTA_PARAMETER, DampedSpringStep, resolve_delta
 from problems import Problem, Result, TaskStack
 
 
@@ -40,11 +48,23 @@ def next_zeta(
     return zeta
 
 
-def level_scales(zeta: float, n_levels: int, scaling: str, out: np.ndarray) -> np.ndarray:
-    """Spring scale of each level: 1 for the top level, zeta (or zeta**l) below it."""
+def initial_zeta(zeta0: float, n_levels: int, scaling: str) -> float:
+    """Start of the schedule variable: zeta_0, or (L - 1) zeta_0 for ``sequential``."""
+    return zeta0 * max(1, n_levels - 1) if scaling == "sequential" else zeta0
+
+
+def level_scales(
+    zeta: float, n_levels: int, scaling: str, out: np.ndarray, zeta0: float = 1.0
+) -> np.ndarray:
+    """Spring scale of each level under ``scaling`` (see the module docstring); top = 1."""
     out[0] = 1.0
     for level in range(1, n_levels):
-        out[level] = zeta if scaling == "uniform" else zeta**level
+        if scaling == "uniform":
+            out[level] = zeta
+        elif scaling == "geometric":
+            out[level] = zeta**level
+        else:
+            out[level] = min(max(zeta - (level - 1) * zeta0, 0.0), zeta0)
     return out
 
 
@@ -52,15 +72,29 @@ class SpringZeta(Method):
     """Virtual springs with zeta-shrunk low-priority springs (Eq. 26, 27, 33, 34)."""
 
     name = "spring_zeta"
+    description = "proposed: virtual springs with zeta-shrunk low-priority springs (Eq. 33-34)"
     parameters = {
-        "zeta0": Parameter(1.0, "initial spring scale zeta_0 of the lower levels (Eq. 34)"),
-        "decrement": Parameter(0.25, "zeta decrement per stall, as a fraction of zeta_0 (Eq. 34)"),
-        "ratio": Parameter(0.99, "stall test V_k >= ratio * V_{k-1} (Eq. 34)"),
-        "delta": Parameter(
-            "problem", "damping delta of Eq. 26 in energy units; 'problem' = Eq. 38 value"
+        "zeta0": Parameter(
+            1.0, "initial spring scale zeta_0 of the lower levels (Eq. 34)", minimum=0.0
         ),
+        "decrement": Parameter(
+            0.25,
+            "zeta decrement per stall, as a fraction of zeta_0 (Eq. 34)",
+            minimum=0.0,
+            maximum=1.0,
+        ),
+        "ratio": Parameter(
+            0.99,
+            "stall test V_k >= ratio * V_{k-1} (Eq. 34)",
+            minimum=0.0,
+            exclusive_minimum=True,
+            maximum=1.0,
+        ),
+        "delta": DELTA_PARAMETER,
         "level_scaling": Parameter(
-            "uniform", "how zeta scales levels >= 1 with 3+ levels", ("uniform", "geometric")
+            "sequential",
+            "how zeta scales levels >= 1 with 3+ levels",
+            ("uniform", "geometric", "sequential"),
         ),
     }
 
@@ -74,9 +108,10 @@ class SpringZeta(Method):
         damped_step = DampedSpringStep(stack.n_rows, problem.robot.nq, delta)
         n_levels = problem.n_levels
         row_level = stack.row_level
-        scales = level_scales(zeta0, n_levels, scaling, np.ones(n_levels))
+        zeta_start = initial_zeta(zeta0, n_levels, scaling)
+        scales = level_scales(zeta_start, n_levels, scaling, np.ones(n_levels), zeta0)
         scaled_spring = (stack.spring * scales[row_level])[:, None]
-        state = {"zeta": zeta0, "previous": None}
+        state = {"zeta": zeta_start, "previous": None}
         zeta_trace: list[float] = []
 
         def step(stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
@@ -86,7 +121,7 @@ class SpringZeta(Method):
             delta_q = damped_step(stack.J, scaled_spring, stack.e, energy)
             new_zeta = next_zeta(zeta, energy, state["previous"], zeta0, decrement, ratio)
             if new_zeta != zeta:
-                level_scales(new_zeta, n_levels, scaling, scales)
+                level_scales(new_zeta, n_levels, scaling, scales, zeta0)
                 np.multiply(stack.spring, scales[row_level], out=scaled_spring[:, 0])
             state["zeta"] = new_zeta
             state["previous"] = energy

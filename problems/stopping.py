@@ -85,14 +85,19 @@ class StoppingRule:
         tol = self.orientation_tol_rad
         return tol is None or bool(np.all(target_orientation_error_rad[mask] <= tol))
 
-    def describe(self) -> str:
-        """Stable one-line description for result rows, e.g. ``V[0]<0.1``."""
+    def describe(self, length_unit: str | None = None) -> str:
+        """Stable one-line description, e.g. ``V[0]<0.1`` or ``pos[0,1]<=0.0001m & ...``.
+
+        Args:
+            length_unit: Appended to the position tolerance when given (result rows pass the
+                robot's unit; the problem hash uses the form without it).
+        """
         levels = ",".join(str(level) for level in self.levels)
         parts = []
         if self.energy_tol is not None:
             parts.append(f"V[{levels}]<{self.energy_tol:g}")
         if self.position_tol is not None:
-            parts.append(f"pos[{levels}]<={self.position_tol:g}")
+            parts.append(f"pos[{levels}]<={self.position_tol:g}{length_unit or ''}")
         if self.orientation_tol_deg is not None:
             parts.append(f"rot[{levels}]<={self.orientation_tol_deg:g}deg")
         return " & ".join(parts)

@@ -154,3 +154,12 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter, config: p
                 f"per iteration, floor {figure.floor_per_iter_s * 1e6:.2f} us, ratio "
                 f"{figure.ratio:.2f}x (goal <= {goal:g}x: {verdict})"
             )
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _reference_cache_in_a_temporary_directory(tmp_path_factory: pytest.TempPathFactory):
+    """Tests never read or write the user's reference cache (hermetic, order-independent)."""
+    patch = pytest.MonkeyPatch()
+    patch.setenv("IKBENCH_CACHE", str(tmp_path_factory.mktemp("ikbench-cache")))
+    yield
+    patch.undo()

@@ -146,9 +146,8 @@ def test_joint_limits_are_respected() -> None:
     ],
 )
 def test_bad_parameters_name_the_field(spec: str, field: str) -> None:
-    method = parse_method_spec(spec).create()
     with pytest.raises(MethodParameterError, match=field):
-        method.solve(paper_problems()[0])
+        parse_method_spec(spec).create().solve(paper_problems()[0])
 
 
 @pytest.mark.parametrize("spec", ["hqp:solver=cvxopt", "mink:priority=soft", "dls_nullspace:x=1"])

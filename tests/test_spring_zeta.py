@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 from _factories import two_level_problem
 
-from methods import SpringZeta, next_zeta
-from methods.spring_zeta import level_scales
+from bench.runner import solve_one
+from methods import SpringZeta, next_zeta, parse_method_spec
+from methods.spring_zeta import initial_zeta, level_scales
+from problems import build_suite, paper_problems
 
 
 def schedule(energies: list[float], zeta0: float = 1.0, decrement: float = 0.25) -> list[float]:
@@ -37,6 +39,31 @@ def test_level_scales_for_three_levels() -> None:
     out = np.zeros(3)
     np.testing.assert_array_equal(level_scales(0.5, 3, "uniform", out), [1.0, 0.5, 0.5])
     np.testing.assert_array_equal(level_scales(0.5, 3, "geometric", out), [1.0, 0.5, 0.25])
+    assert initial_zeta(1.0, 3, "sequential") == 2.0
+    sequential = [level_scales(z, 3, "sequential", out).tolist() for z in (2.0, 1.25, 1.0, 0.5)]
+    assert sequential == [[1, 1, 1], [1, 1, 0.25], [1, 1, 0], [1, 0.5, 0]]
+
+
+@pytest.mark.parametrize("scaling", ["geometric", "sequential"])
+def test_every_scaling_is_eq33_for_two_levels(scaling: str) -> None:
+    for problem in paper_problems()[:4]:
+        uniform = SpringZeta(level_scaling="uniform").solve(problem)
+        other = SpringZeta(level_scaling=scaling).solve(problem)
+        assert other.iterations == uniform.iterations
+        np.testing.assert_array_equal(other.q, uniform.q)
+
+
+def test_sequential_scaling_keeps_level_1_on_three_level_problems() -> None:
+    """Level 1 must not be given up with level 2: sequential meets levels 0 and 1 where the
+    uniform reading of Eq. 33 cannot (it fades levels 1 and 2 together)."""
+    problems = [p for p in build_suite("multilevel", 10, 3) if p.robot.name.startswith("paper9")]
+    assert problems and all(p.n_levels == 3 for p in problems)
+    sequential = [solve_one(p, parse_method_spec("spring_zeta")).row for p in problems]
+    uniform = [
+        solve_one(p, parse_method_spec("spring_zeta:level_scaling=uniform")).row for p in problems
+    ]
+    assert all(row["status"] == "converged" for row in sequential)
+    assert sum(row["status"] == "converged" for row in uniform) < len(problems)
 
 
 @pytest.mark.parametrize("seed", range(4))
