@@ -67,9 +67,8 @@ def test_installed_example_is_discovered_listed_and_run(installed_target, tmp_pa
     assert len(entry_points) == 1 and "[ikbench.methods]" in entry_points[0].read_text()
     listed = _ikbench(installed_target, "list")
     assert listed.returncode == 0, listed.stderr
-    assert f"jacobian_transpose  [plugin {ENTRY_POINT} of ikbench-jacobian-transpose" in (
-        listed.stdout
-    )
+    line = next(x for x in listed.stdout.splitlines() if x.startswith("  jacobian_transpose:"))
+    assert line.endswith(f"  [plugin {ENTRY_POINT} of ikbench-jacobian-transpose 0.1.0]"), line
     out = tmp_path / "run"
     ran = _ikbench(
         installed_target,

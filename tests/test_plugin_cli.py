@@ -51,7 +51,8 @@ def test_run_records_every_failure_of_a_plugin_and_goes_on(tmp_path, plugin_file
 def test_list_shows_plugin_methods_with_their_origin(plugin_file, capsys) -> None:
     assert main(["list", "--plugin", str(plugin_file)]) == 0
     out = capsys.readouterr().out
-    assert f"plugin_fine  [plugin file {str(plugin_file.resolve())!r}]" in out
+    line = next(x for x in out.splitlines() if x.startswith("  plugin_fine:"))
+    assert line.endswith(f"  [plugin file {str(plugin_file.resolve())!r}]"), line
     assert "      gain = 1.0" in out
 
 
