@@ -24,7 +24,13 @@ from bench.metadata import run_metadata, write_metadata
 from bench.overhead import add_overhead_parser, cmd_overhead
 from bench.runner import Solve, results_frame, write_results
 from bench.sweep import add_execution_arguments, run_sweep, sweep_options
-from bench.table2 import alpha_sweep, format_iterations, format_table2, table2
+from bench.table2 import (
+    alpha_sweep,
+    format_iterations,
+    format_table2,
+    methods_on_paper_tests,
+    table2,
+)
 from methods.base import Parameter
 from methods.registry import MethodVariant, method_origin, parse_method_spec, registered_methods
 from problems import DEFAULT_SUITES, SUITES, Problem, build_suite
@@ -137,6 +143,11 @@ def print_paper_tables(frame) -> None:
     """Table 2 side by side with the paper, the alpha sweep, and the singular test."""
     print("\nTable 2: iterations until V1 < 0.1 (paper vs ours; n/c = not converged in the cap)")
     print(format_table2(table2(frame)))
+    print("\nAll methods on Tests 1-4: iterations until V1 < 0.1 (n/c = not converged in the cap)")
+    methods = methods_on_paper_tests(frame)
+    shown = methods.drop(columns="median wall time [ms]").map(format_iterations)
+    shown["median wall time [ms]"] = methods["median wall time [ms]"].map("{:.3f}".format)
+    print(shown.to_string())
     print("\nMultiplier method, iterations vs alpha (n/c = not converged within the cap)")
     print(alpha_sweep(frame).map(format_iterations).to_string())
     singular = frame[frame["problem_id"] == "paper/singular"]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from problems import DEFAULT_SUITES, Problem, build_suite
 from problems.files import dump_problems, load_problems
-from problems.reference import needs_reference, with_reference
+from problems.reference import cache_dir, needs_reference, with_reference
 
 
 def add_problem_arguments(run_p: argparse.ArgumentParser) -> None:
@@ -54,7 +54,7 @@ def attach_references(
         return problems
     missing = sum(needs_reference(p) for _, p in problems)
     if missing and not getattr(args, "quiet", False):
-        print(f"references: {missing} problems (cached under .ikbench-cache)", file=sys.stderr)
+        print(f"references: {missing} problems (cached under {cache_dir()})", file=sys.stderr)
     return [(suite, with_reference(p)) for suite, p in problems]
 
 

@@ -20,6 +20,9 @@ def add_report_parser(sub: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--out", type=Path, default=None, help="output directory (default: the CSV's directory)"
     )
+    parser.add_argument(
+        "--workers", type=int, default=1, help="processes rendering the figures (default 1)"
+    )
 
 
 def add_no_report_argument(parser: argparse.ArgumentParser) -> None:
@@ -34,7 +37,9 @@ def cmd_report(args: argparse.Namespace) -> int:
     if not args.results.is_file():
         raise IkBenchError(f"no such results file: {args.results}")
     out = args.out if args.out is not None else args.results.parent
-    summary, html = rebuild_report(args.results, out)
+    if args.workers < 1:
+        raise IkBenchError(f"--workers must be >= 1, got {args.workers}")
+    summary, html = rebuild_report(args.results, out, args.workers)
     print(f"wrote {summary} and {html}")
     return 0
 
@@ -50,7 +55,8 @@ def write_run_report(args: argparse.Namespace) -> None:
         return
     out = Path(args.out)
     try:
-        summary, html = rebuild_report(out / "results.csv", out)
+        workers = max(1, int(getattr(args, "workers", None) or 1))
+        summary, html = rebuild_report(out / "results.csv", out, workers)
     except Exception:
         traceback.print_exc()
         print(

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -107,26 +109,50 @@ def _format_fact(value: Any) -> str:
     return str(value)
 
 
+def _summary_section(results: pd.DataFrame) -> Section:
+    return summary_section(summary_table(results))
+
+
+# Sections that depend on the results alone, in page order (after the metadata section).
+RESULT_SECTIONS = (
+    table2_section,
+    alpha_section,
+    convergence_section,
+    postures_section,
+    _summary_section,
+    profiles_section,
+    tolerance_section,
+    gap_section,
+)
+
+
+def _pool_context() -> multiprocessing.context.BaseContext:
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+
+
 def build_sections(
-    results: pd.DataFrame, metadata: dict[str, Any] | None, source: str
+    results: pd.DataFrame, metadata: dict[str, Any] | None, source: str, workers: int = 1
 ) -> list[Section]:
-    """Every section of the report, in page order."""
-    sections = [
-        metadata_section(results, metadata, source),
-        table2_section(results),
-        alpha_section(results),
-        convergence_section(results),
-        postures_section(results),
-        summary_section(summary_table(results)),
-        profiles_section(results),
-        tolerance_section(results),
-        gap_section(results),
-    ]
-    return sections
+    """Every section of the report, in page order.
+
+    Args:
+        workers: Processes that render the sections (their figures are independent); the
+            page is the same for any number, as every figure's markup is deterministic.
+    """
+    head = metadata_section(results, metadata, source)
+    if workers <= 1:
+        return [head, *(build(results) for build in RESULT_SECTIONS)]
+    with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context()) as pool:
+        futures = [pool.submit(build, results) for build in RESULT_SECTIONS]
+        return [head, *(future.result() for future in futures)]
 
 
 def render_report(
-    results: pd.DataFrame, metadata: dict[str, Any] | None = None, source: str = "results.csv"
+    results: pd.DataFrame,
+    metadata: dict[str, Any] | None = None,
+    source: str = "results.csv",
+    workers: int = 1,
 ) -> str:
     """The report as one HTML string (no external resource)."""
     environment = jinja2.Environment(
@@ -141,7 +167,7 @@ def render_report(
     return environment.get_template("report.html.j2").render(
         title=REPORT_TITLE,
         subtitle=subtitle,
-        sections=build_sections(results, metadata, source),
+        sections=build_sections(results, metadata, source, workers),
         source=source,
     )
 
@@ -151,16 +177,17 @@ def write_report(
     out_dir: Path,
     metadata: dict[str, Any] | None = None,
     source: str = "results.csv",
+    workers: int = 1,
 ) -> tuple[Path, Path]:
     """Write ``summary.csv`` and ``report.html`` into ``out_dir``; returns both paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
     summary = write_summary(results, out_dir)
     html = out_dir / "report.html"
-    html.write_text(render_report(results, metadata, source), encoding="utf-8")
+    html.write_text(render_report(results, metadata, source, workers), encoding="utf-8")
     return summary, html
 
 
-def rebuild_report(csv_path: Path, out_dir: Path) -> tuple[Path, Path]:
+def rebuild_report(csv_path: Path, out_dir: Path, workers: int = 1) -> tuple[Path, Path]:
     """Rebuild summary.csv and report.html from a results.csv alone (and run.json beside it)."""
     results = load_results(csv_path)
-    return write_report(results, out_dir, load_metadata(csv_path), Path(csv_path).name)
+    return write_report(results, out_dir, load_metadata(csv_path), Path(csv_path).name, workers)

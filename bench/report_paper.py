@@ -17,6 +17,7 @@ from bench.table2 import (
     alpha_sweep,
     format_iterations,
     paper_rows,
+    select_variant,
     table2,
     table2_cells,
 )
@@ -169,6 +170,13 @@ def _target_legend(group: pd.DataFrame) -> str:
     return "; ".join(parts)
 
 
+def _one_multiplier_variant(rows: pd.DataFrame) -> pd.DataFrame:
+    """Drop multiplier rows whose alpha is not the default (the sweep has its own section)."""
+    default = select_variant(rows, "multiplier")
+    others = rows[(rows["method"] == "multiplier") & ~rows.index.isin(default.index)]
+    return rows.drop(index=others.index) if not default.empty else rows
+
+
 def postures_section(results: pd.DataFrame) -> Section:
     """Final paper9 postures in the x–z plane per paper test and method (Figures 7-9)."""
     section = Section("postures", "Paper tests: final postures of paper9 (Figures 7–9)")
@@ -177,6 +185,7 @@ def postures_section(results: pd.DataFrame) -> Section:
         return section.nodata("no paper rows in the CSV")
     colors = plots.method_colors(list(dict.fromkeys(results["method_label"].astype(str))))
     has_targets = "t0_target_mm" in rows
+    rows = _one_multiplier_variant(rows)
     for problem_id, group in rows.groupby("problem_id", sort=False):
         poses = {str(r["method_label"]): posture(r) for _, r in group.iterrows()}
         poses = {label: pose for label, pose in poses.items() if pose is not None}
@@ -189,6 +198,7 @@ def postures_section(results: pd.DataFrame) -> Section:
             f"panel per method; {_target_legend(group)}"
             + ("" if has_targets else " (target positions not in this CSV)")
             + "; filled = desired, hollow = where the frame ended; grey = initial posture q0"
+            + "; the multiplier method at its default α only (the paper's Figure 8)"
         )
         section.blocks.append(figure_block(fig, caption, heading=str(problem_id)))
     singular = rows[rows["problem_id"] == "paper/singular"]

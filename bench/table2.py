@@ -135,3 +135,21 @@ def table2_cells(frame: pd.DataFrame) -> pd.DataFrame:
             for v in frame[column]
         ]
     return shown
+
+
+def methods_on_paper_tests(results: pd.DataFrame) -> pd.DataFrame:
+    """Every method variant on Tests 1-4: iterations per test (NaN = not converged), their
+    average, and the median solve wall time in ms; multiplier variants other than the
+    default alpha are left to :func:`alpha_sweep`."""
+    rows = paper_rows(results)
+    default_alpha = float(_default_params("multiplier")["alpha"])
+    data = {}
+    for label, group in rows.groupby("method_label", sort=False):
+        if group["method"].iloc[0] == "multiplier":
+            alpha = float(_params(group["params"].iloc[0]).get("alpha", "nan"))
+            if not math.isclose(alpha, default_alpha):
+                continue
+        by_test = _iterations_by_test(group)
+        by_test["median wall time [ms]"] = float(group["wall_time_s"].median() * 1e3)
+        data[label] = by_test
+    return pd.DataFrame(data).T

@@ -11,7 +11,7 @@ from scipy.optimize import minimize
 
 from bench import run, table2
 from bench.defaults import PAPER_METHODS
-from bench.table2 import PAPER_TESTS, alpha_sweep
+from bench.table2 import PAPER_TESTS, alpha_sweep, methods_on_paper_tests
 from methods import parse_method_spec
 from problems import evaluate, paper_problems, singular_test_optimum_v1
 
@@ -80,3 +80,12 @@ def test_singular_rows_report_v1_against_v1_star(paper_results: pd.DataFrame) ->
     np.testing.assert_allclose(rows.energy_ref_l0, singular_test_optimum_v1())
     assert (rows.energy_l0 >= rows.energy_ref_l0 * (1 - 1e-9)).all()
     np.testing.assert_allclose(rows.energy_gap_l0, rows.energy_l0 - rows.energy_ref_l0)
+
+
+def test_methods_table_agrees_with_table2(paper_results: pd.DataFrame) -> None:
+    methods = methods_on_paper_tests(paper_results)
+    proposed = table2(paper_results)[("proposed", "ours")]
+    for test in (*PAPER_TESTS, "average"):
+        assert methods.loc["spring_zeta", test] == proposed[test]
+    assert "multiplier:alpha=0.2" not in methods.index  # only the default alpha
+    assert (methods["median wall time [ms]"] > 0).all()

@@ -91,6 +91,12 @@ def test_report_rebuilds_identically_from_the_csv(paper_run, tmp_path):
     assert (tmp_path / "summary.csv").read_text() == (paper_run / "summary.csv").read_text()
 
 
+def test_parallel_rendering_gives_the_same_page(synthetic_report, tmp_path):
+    csv = synthetic_report / "results.csv"
+    assert main(["report", str(csv), "--out", str(tmp_path), "--workers", "2"]) == 0
+    assert (tmp_path / "report.html").read_text() == (synthetic_report / "report.html").read_text()
+
+
 def test_every_section_title_is_present(paper_run, synthetic_report):
     for directory in (paper_run, synthetic_report):
         html = (directory / "report.html").read_text()
