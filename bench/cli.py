@@ -59,7 +59,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     run_p.add_argument("--count", type=int, default=None, help="problems per generated suite")
     run_p.add_argument("--seed", type=int, default=None, help="seed of generated suites")
-    run_p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory")
+    run_p.add_argument(
+        "--out", type=Path, default=DEFAULT_OUT, help=f"output directory (default: {DEFAULT_OUT})"
+    )
     run_p.add_argument("--quiet", action="store_true", help="no progress bar, no tables")
     add_execution_arguments(run_p)
     add_plugin_argument(run_p)

@@ -110,6 +110,7 @@ def judge_solve(
         result = checked_result(problem, variant, outcome)
     result.wall_time_s = wall_time_s
     evaluation = evaluate(problem, result.q)
+    result.evaluation = evaluation
     status = verdict(result, evaluation.converged, evaluation.finite)
     row = build_row(problem, variant, result, evaluation, wall_time_s, str(status), suite)
     return Solve(problem, variant, result, row)

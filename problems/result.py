@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from problems.evaluation import Evaluation
 
 
 class Status(StrEnum):
@@ -38,6 +41,9 @@ class Result:
         message: Human-readable detail (the exception text for ``ERROR``).
         info: Method-specific values worth reporting (e.g. the final zeta).
         wall_time_s: Wall time of ``solve`` in seconds, set by the harness.
+        evaluation: Set by the harness: the common evaluator's verdict and final errors
+            per target (position in the robot's length unit, orientation in degrees) and
+            per level (energy).
     """
 
     q: np.ndarray
@@ -47,6 +53,7 @@ class Result:
     message: str = ""
     info: dict[str, Any] = field(default_factory=dict)
     wall_time_s: float = float("nan")
+    evaluation: Evaluation | None = None
 
     @property
     def energy_trace(self) -> np.ndarray:

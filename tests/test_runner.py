@@ -94,6 +94,14 @@ def test_rows_carry_parameters_units_and_per_target_errors(test1: Problem) -> No
     assert len(row["q_final_rad"].split()) == 9
 
 
+def test_result_carries_the_evaluators_errors(test1: Problem) -> None:
+    solve = solve_one(test1, parse_method_spec("spring_zeta"))
+    evaluation = solve.result.evaluation
+    assert evaluation is not None and evaluation.converged
+    assert evaluation.target_position_error[0] * 1.0 == pytest.approx(solve.row["t0_pos_err_mm"])
+    assert evaluation.target_orientation_error_deg[0] == pytest.approx(solve.row["t0_rot_err_deg"])
+
+
 def test_method_spec_parsing() -> None:
     variant = parse_method_spec("spring_zeta:zeta0=0.5,level_scaling=geometric")
     assert variant.params["zeta0"] == 0.5
