@@ -140,16 +140,12 @@ def iterate(
     """
     stack = stack or TaskStack(problem)
     robot = problem.robot
-    rule = problem.stopping
     max_iter = problem.max_iter
     q = np.array(problem.q0, dtype=float)
     trace = np.empty((max_iter + 1, problem.n_levels))
     use_limits = clamp_to_limits and robot.has_limits
     lower, upper = robot.lower_limits, robot.upper_limits
     clamped = np.zeros(robot.nq, dtype=bool)
-    needs_errors = rule.position_tol is not None or rule.orientation_tol_deg is not None
-    energy_tol = rule.energy_tol
-    rule_levels = list(rule.levels)
     status = Status.MAX_ITER
     k = 0
     # A non-finite q after an update shows up as a non-finite energy at the next evaluation,
@@ -158,16 +154,10 @@ def iterate(
         stack.update(q)
         energy = stack.level_energy()
         trace[k] = energy
-        values = energy.tolist()
-        if not math.isfinite(sum(values)):
+        if not math.isfinite(sum(energy.tolist())):
             status = Status.DIVERGED
             break
-        if needs_errors:
-            position, orientation = stack.target_errors()
-            if rule.is_met(energy, position, orientation, stack.target_level):
-                status = Status.CONVERGED
-                break
-        elif all(values[level] < energy_tol for level in rule_levels):
+        if stack.stopping_met(energy):
             status = Status.CONVERGED
             break
         if k == max_iter:

@@ -53,7 +53,7 @@ def evaluate(problem: Problem, q: np.ndarray) -> Evaluation:
     stack.update(q)
     level_energy = stack.level_energy()
     position, orientation_rad = stack.target_errors()
-    converged = problem.stopping.is_met(level_energy, position, orientation_rad, stack.target_level)
+    converged = stack.stopping_met(level_energy)
     robot = problem.robot
     excess = np.maximum(robot.lower_limits - q, q - robot.upper_limits)
     violation = float(max(0.0, np.max(excess, initial=0.0)))

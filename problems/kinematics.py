@@ -58,6 +58,14 @@ class TaskStack:
         # 1/2 K per row and level, so that level energies are one matrix-vector product.
         self._half_spring_by_level = np.zeros((self.n_rows, self.n_levels))
         self._half_spring_by_level[np.arange(self.n_rows), self.row_level] = 0.5 * self.spring
+        # 0/1 matrices summing the squared error rows of each target: position and rotation.
+        self._position_rows = np.zeros((self.n_rows, len(problem.targets)))
+        self._rotation_rows = np.zeros((self.n_rows, len(problem.targets)))
+        for i, (s, t) in enumerate(zip(self.row_start, problem.targets, strict=True)):
+            self._position_rows[s : s + 3, i] = 1.0
+            self._rotation_rows[s + 3 : s + t.n_rows, i] = 1.0
+        self.stopping = problem.stopping
+        self._rule_targets = np.isin(self.target_level, problem.stopping.levels)
         self._plan = []
         for i, (fid, s, t) in enumerate(
             zip(self.frame_ids, self.row_start, problem.targets, strict=True)
@@ -105,10 +113,15 @@ class TaskStack:
 
     def target_errors(self) -> tuple[np.ndarray, np.ndarray]:
         """Position error norm (length unit) and orientation error angle (rad) per target."""
-        position = np.empty(len(self._plan))
-        orientation = np.zeros(len(self._plan))
-        for i, _, e_position, e_rotation, *_ in self._plan:
-            position[i] = np.linalg.norm(e_position)
-            if e_rotation is not None:
-                orientation[i] = np.linalg.norm(e_rotation)
-        return position, orientation
+        np.multiply(self.e, self.e, out=self._squared)
+        position = np.sqrt(np.dot(self._squared, self._position_rows))
+        return position, np.sqrt(np.dot(self._squared, self._rotation_rows))
+
+    def stopping_met(self, level_energy: np.ndarray) -> bool:
+        """Whether the problem's stopping rule holds at the last update (level energies given)."""
+        rule = self.stopping
+        if not rule.needs_target_errors:
+            return rule.is_met(level_energy)
+        position, orientation = self.target_errors()
+        targets = self._rule_targets
+        return rule.is_met(level_energy, position[targets], orientation[targets])

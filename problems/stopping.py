@@ -55,35 +55,34 @@ class StoppingRule:
         """Orientation tolerance in rad."""
         return None if self.orientation_tol_deg is None else math.radians(self.orientation_tol_deg)
 
+    @property
+    def needs_target_errors(self) -> bool:
+        """Whether the rule looks at per-target errors (not only at level energies)."""
+        return self.position_tol is not None or self.orientation_tol_deg is not None
+
     def is_met(
         self,
         level_energy: np.ndarray,
-        target_position_error: np.ndarray,
-        target_orientation_error_rad: np.ndarray,
-        target_level: np.ndarray,
+        position_error: np.ndarray | None = None,
+        orientation_error_rad: np.ndarray | None = None,
     ) -> bool:
         """Evaluate the rule.
 
         Args:
             level_energy: Spring energy of each level, unscaled springs, shape (n_levels,).
-            target_position_error: Position error norm of each target, length unit.
-            target_orientation_error_rad: Orientation error angle of each target, rad
-                (0 for position-only targets).
-            target_level: Level of each target.
+            position_error: Position error norm of each target on the rule's levels, length
+                unit; needed when ``position_tol`` is set.
+            orientation_error_rad: Orientation error angle of the same targets, rad (0 for
+                position-only targets); needed when ``orientation_tol_deg`` is set.
         """
         if self.energy_tol is not None:
             for level in self.levels:
                 if not level_energy[level] < self.energy_tol:
                     return False
-        if self.position_tol is None and self.orientation_tol_deg is None:
-            return True
-        mask = np.isin(target_level, self.levels)
-        if self.position_tol is not None and not np.all(
-            target_position_error[mask] <= self.position_tol
-        ):
+        if self.position_tol is not None and not (position_error <= self.position_tol).all():
             return False
         tol = self.orientation_tol_rad
-        return tol is None or bool(np.all(target_orientation_error_rad[mask] <= tol))
+        return tol is None or bool((orientation_error_rad <= tol).all())
 
     def describe(self, length_unit: str | None = None) -> str:
         """Stable one-line description, e.g. ``V[0]<0.1`` or ``pos[0,1]<=0.0001m & ...``.
