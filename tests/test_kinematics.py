@@ -3,11 +3,13 @@ differences, and the block structure of J2 noted in Section 2."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from problems import TaskStack, get_robot, paper_problems
+from problems import StoppingRule, TaskStack, get_robot, paper_problems
 
 LINK_MM = 200.0
 
@@ -94,3 +96,32 @@ def test_link6_jacobian_block_structure() -> None:
         assert np.all(j2[:, 5:] == 0.0)
         assert np.linalg.norm(j2[:, :5]) > 1.0
         assert np.linalg.norm(stack.J[:6, 5:]) > 0.0  # the end effector does depend on them
+
+
+def test_target_errors_and_stopping_rule_with_tolerances() -> None:
+    """Per-target errors are the norms of the error blocks; the rule looks only at its levels."""
+    base = paper_problems()[0]
+    stack = TaskStack(base)
+    q = np.random.default_rng(11).uniform(-1, 1, base.robot.nq)
+    stack.update(q)
+    position, orientation = stack.target_errors()
+    np.testing.assert_allclose(
+        position, [np.linalg.norm(stack.e[0:3]), np.linalg.norm(stack.e[6:9])]
+    )
+    np.testing.assert_allclose(orientation, [np.linalg.norm(stack.e[3:6]), 0.0])
+    energy = stack.level_energy()
+    tol_deg = float(np.degrees(orientation[0]))
+
+    def met(**rule: object) -> bool:
+        problem = dataclasses.replace(base, stopping=StoppingRule(energy_tol=None, **rule))
+        other = TaskStack(problem)
+        other.update(q)
+        return other.stopping_met(energy)
+
+    assert met(position_tol=position[0] * 1.001, levels=(0,))
+    assert not met(position_tol=position[0] * 0.999, levels=(0,))
+    assert met(orientation_tol_deg=tol_deg * 1.001, levels=(0,))
+    assert not met(orientation_tol_deg=tol_deg * 0.999, levels=(0,))
+    assert met(position_tol=max(position) * 1.001, levels=(0, 1))
+    assert min(position) * 1.001 < max(position)  # the two targets' errors differ here
+    assert not met(position_tol=min(position) * 1.001, levels=(0, 1))
