@@ -15,8 +15,9 @@ import numpy as np
 import pandas as pd
 import pinocchio as pin
 
-from methods.registry import MethodVariant
-from problems import Problem, paper_problems
+from bench.runner import solve_one
+from methods.registry import MethodVariant, UnknownMethodError, parse_method_spec
+from problems import SUITES, Problem, build_suite, paper_problems
 
 SPEED_PROBLEM_ID = "paper/singular"  # runs the full 1000 iterations: setup is amortized
 
@@ -133,8 +134,6 @@ class SolveTimeRatio:
 
 def available_variants(specs: Sequence[str]) -> tuple[list[MethodVariant], list[str]]:
     """The variants of the specs whose method is registered, and a note for each missing one."""
-    from methods.registry import UnknownMethodError, parse_method_spec
-
     variants, missing = [], []
     for spec in specs:
         try:
@@ -148,8 +147,6 @@ def median_solve_time(
     problems: Sequence[Problem], variant: MethodVariant, repeat: int = 3
 ) -> float:
     """Median over problems of the best of ``repeat`` wall times of ``solve`` alone, s."""
-    from bench.runner import solve_one
-
     best = [min(solve_one(p, variant).row["wall_time_s"] for _ in range(repeat)) for p in problems]
     return float(np.median(best))
 
@@ -158,8 +155,6 @@ def solve_time_ratio(
     suite: str, numerator: MethodVariant, denominator: MethodVariant, repeat: int = 3
 ) -> SolveTimeRatio:
     """Median solve time of ``numerator`` / ``denominator`` on suite ``suite`` (defaults)."""
-    from problems import build_suite
-
     problems = build_suite(suite)
     return SolveTimeRatio(
         suite,
@@ -191,8 +186,6 @@ def issue_speed_report(repeat: int = 5) -> str:
 
     A method or suite that is not registered is skipped with a note.
     """
-    from problems import SUITES
-
     variants, notes = available_variants([SPRING_ZETA_SPEC, MINK_SPEC])
     parts = [format_speed_table(measure_speed(variants, repeat=repeat))]
     if len(variants) == 2:
