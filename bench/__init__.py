@@ -1,17 +1,4 @@
-"""The ikbench harness: runner, common verdicts, result rows, tables and the CLI."""
-
-from bench.runner import Solve, results_frame, run, run_jobs, solve_one, write_results
-from bench.table2 import PUBLISHED_MULTIPLIER, PUBLISHED_PROPOSED, alpha_sweep, table2
-
-__all__ = (
-    "PUBLISHED_MULTIPLIER",
-    "PUBLISHED_PROPOSED",
-    "Solve",
-    "alpha_sweep",
-    "results_frame",
-    "run",
-    "run_jobs",
-    "solve_one",
-    "table2",
-    "write_results",
-)
+"""The ikbench harness, by job: ``results`` (the result file's columns, writer and reader),
+``run`` (plan, solve and judge, executors, store), ``report`` (summary, tables, figures,
+the HTML page, from a results file alone), ``measure`` (speed, harness overhead,
+pytest-benchmark), ``cli`` (one module per command)."""

@@ -1,22 +1,17 @@
-"""IK methods that solve ikbench problems; one module per method."""
+"""IK methods that solve ikbench problems: one module per method in this folder; what they
+are built on (protocol, driver, registry, plugins, shared building blocks) is in
+:mod:`ikbench.methods.framework`."""
 
-from methods.base import (
+from ikbench.methods.dls_nullspace import DlsNullspace
+from ikbench.methods.framework.driver import Step, iterate
+from ikbench.methods.framework.plugins import PluginError, load_plugins
+from ikbench.methods.framework.protocol import (
     Method,
     MethodParameterError,
     MethodProtocol,
     Parameter,
-    declared_defaults,
-    iterate,
-    resolve_parameters,
 )
-from methods.dls_nullspace import DlsNullspace
-from methods.hqp import Hqp
-from methods.mink_qp import MinkQp
-from methods.mujoco_model import MujocoConversionError, MujocoRobot, mujoco_robot
-from methods.multiplier import Multiplier
-from methods.plugins import PluginError, load_plugins
-from methods.registry import (
-    BUILTIN_METHODS,
+from ikbench.methods.framework.registry import (
     MethodVariant,
     UnknownMethodError,
     get_method_class,
@@ -25,12 +20,25 @@ from methods.registry import (
     register_method,
     registered_methods,
 )
-from methods.spring import DampedSpringStep, Spring
-from methods.spring_zeta import SpringZeta, next_zeta
+from ikbench.methods.hqp import Hqp
+from ikbench.methods.mink_qp import MinkQp
+from ikbench.methods.multiplier import Multiplier
+from ikbench.methods.spring import Spring
+from ikbench.methods.spring_zeta import SpringZeta, next_zeta
+
+BUILTIN_METHODS: tuple[type[MethodProtocol], ...] = (
+    Spring,
+    SpringZeta,
+    Multiplier,
+    DlsNullspace,
+    MinkQp,
+    Hqp,
+)
+for _method in BUILTIN_METHODS:
+    register_method(_method)
 
 __all__ = (
     "BUILTIN_METHODS",
-    "DampedSpringStep",
     "DlsNullspace",
     "Hqp",
     "Method",
@@ -38,23 +46,19 @@ __all__ = (
     "MethodProtocol",
     "MethodVariant",
     "MinkQp",
-    "MujocoConversionError",
-    "MujocoRobot",
     "Multiplier",
     "Parameter",
     "PluginError",
     "Spring",
     "SpringZeta",
+    "Step",
     "UnknownMethodError",
-    "declared_defaults",
     "get_method_class",
     "iterate",
     "load_plugins",
     "method_origin",
-    "mujoco_robot",
     "next_zeta",
     "parse_method_spec",
     "register_method",
     "registered_methods",
-    "resolve_parameters",
 )

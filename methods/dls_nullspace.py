@@ -1,10 +1,10 @@
 """``dls_nullspace``: damped-least-squares task priority by null-space projection.
 
 Velocity-level task-priority IK, iterated to a position solution ``q <- q + gamma dq``
-under the common stopping rule (:func:`methods.base.iterate`). Every level l works on its
+under the common stopping rule (:func:`ikbench.methods.iterate`). Every level l works on its
 spring-weighted rows ``A_l = W_l J_l``, ``b_l = W_l e_l`` with ``W_l = diag(sqrt(K))``
-(:mod:`methods.weighted_levels`), so each level's least-squares problem is its spring
-energy V_l (Eq. 20).
+(:mod:`ikbench.methods.framework.weighted_levels`), so each level's least-squares problem
+is its spring energy V_l (Eq. 20).
 
 Damped pseudo-inverse (Nakamura & Hanafusa 1986; Wampler 1986):
 ``X^# y = X^T (X X^T + lambda^2 I)^{-1} y``, computed with a Cholesky factorization
@@ -61,9 +61,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve, lstsq, svd
 
-from methods.base import Method, Parameter, iterate
-from methods.weighted_levels import WeightedLevels, cap_step
-from problems import Problem, Result, TaskStack
+from ikbench.methods.framework.driver import iterate
+from ikbench.methods.framework.protocol import Method, Parameter
+from ikbench.methods.framework.weighted_levels import WeightedLevels, cap_step
+from ikbench.problems import Problem, Result, TaskStack
 
 NUMERIC_PARAMETERS = ("damping_factor", "threshold", "gain", "max_step")
 RANK_RCOND = 1e-10  # relative singular-value cut-off of the null-space projectors
@@ -156,7 +157,7 @@ class DlsNullspace(Method):
         delta_q = np.empty(n)
         last_level = problem.n_levels - 1
 
-        def step(stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
+        def step(q: np.ndarray, stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
             levels.update(stack)
             projector[:] = np.eye(n)
             delta_q[:] = 0.0

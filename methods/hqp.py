@@ -3,8 +3,9 @@
 Each iteration solves the linearized stack lexicographically (Kanoun, Lamiraux & Wieber
 2011; Escande, Mansard & Wieber 2014) as a cascade of small QPs, one per level, each
 solved by a maintained QP solver through ``qpsolvers`` (DAQP by default). With the
-spring-weighted rows ``A_l = W_l J_l``, ``b_l = W_l e_l`` (:mod:`methods.weighted_levels`;
-``1/2 ||b_l||^2`` is V_l of Eq. 20), level l solves::
+spring-weighted rows ``A_l = W_l J_l``, ``b_l = W_l e_l``
+(:mod:`ikbench.methods.framework.weighted_levels`; ``1/2 ||b_l||^2`` is V_l of Eq. 20),
+level l solves::
 
     min_z  1/2 ||A_l (x_{l-1} + Z_{l-1} z) - b_l||^2 + 1/2 lambda_l^2 ||z||^2
     s.t.   lower - q <= x_{l-1} + Z_{l-1} z <= upper - q      (joint limits, if any)
@@ -34,18 +35,16 @@ per-level damping this baseline needs cannot be set.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import qpsolvers
 from scipy.linalg import null_space
 from scipy.sparse import csc_matrix
 
-from methods.base import Method, Parameter, iterate
-from methods.recording_stack import RecordingStack
-from methods.weighted_levels import WeightedLevels
-from problems import Problem, Result, TaskStack
-from problems.exceptions import IkBenchError
+from ikbench.methods.framework.driver import iterate
+from ikbench.methods.framework.protocol import Method, Parameter
+from ikbench.methods.framework.weighted_levels import WeightedLevels
+from ikbench.problems import Problem, Result, TaskStack
+from ikbench.problems.exceptions import IkBenchError
 
 QP_SOLVERS = ("daqp", "proxqp", "quadprog", "osqp")
 NULL_SPACE_RCOND = 1e-10  # relative singular-value cut-off of the null-space bases
@@ -65,6 +64,58 @@ def _box_rows(
     G = np.vstack([Z[up], -Z[lo]])
     h = np.concatenate([upper[up] - x[up], x[lo] - lower[lo]])
     return G, h
+
+
+class HqpStep:
+    """One lexicographic cascade of damped QPs per iteration (module docstring).
+
+    Attributes:
+        qp_solves: QPs solved so far.
+    """
+
+    def __init__(self, problem: Problem, stack: TaskStack, params: dict) -> None:
+        self.solver = params["solver"]
+        self.energy_rule = params["damping_rule"] == "energy"
+        self.base_sq = float(params["damping_factor"]) * problem.damping
+        self.gain, self.max_step = float(params["gain"]), float(params["max_step"])
+        self.lower, self.upper = problem.robot.lower_limits, problem.robot.upper_limits
+        self.levels = WeightedLevels(stack)
+        self.qp_solves = 0
+
+    def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step bounds (rad): joint limits minus q, intersected with the max_step box."""
+        lo, up = self.lower - q, self.upper - q
+        if self.max_step > 0:
+            lo, up = np.maximum(lo, -self.max_step), np.minimum(up, self.max_step)
+        return lo, up
+
+    def __call__(
+        self, q: np.ndarray, stack: TaskStack, level_energy: np.ndarray, k: int
+    ) -> np.ndarray:
+        self.levels.update(stack)
+        lo, up = self.bounds(q)
+        n = q.size
+        x, Z = np.zeros(n), np.eye(n)
+        for level, (A, b) in enumerate(zip(self.levels.A, self.levels.b, strict=True)):
+            if A.shape[0] == 0 or Z.shape[1] == 0:
+                continue
+            AZ = A @ Z
+            lambda_sq = self.base_sq + (0.5 * level_energy[level] if self.energy_rule else 0.0)
+            P = AZ.T @ AZ
+            P.flat[:: P.shape[0] + 1] += lambda_sq
+            c = AZ.T @ (A @ x - b)
+            G, h = _box_rows(Z, x, lo, up)
+            if self.solver == "osqp":  # OSQP takes sparse matrices only
+                P, G = csc_matrix(P), None if G is None else csc_matrix(G)
+            z = qpsolvers.solve_qp(P, c, G, h, solver=self.solver)
+            self.qp_solves += 1
+            if z is None:
+                raise HqpSolverError(f"{self.solver} found no solution at level {level}, k={k}")
+            # The solver meets the bounds only to its tolerance; clipping keeps z = 0
+            # strictly feasible for the next level, so round-off cannot make it infeasible.
+            x = np.clip(x + Z @ z, lo, up)
+            Z = Z @ null_space(AZ, rcond=NULL_SPACE_RCOND)
+        return self.gain * x
 
 
 class Hqp(Method):
@@ -92,49 +143,8 @@ class Hqp(Method):
     }
 
     def solve(self, problem: Problem) -> Result:
-        values = {k: float(self.params[k]) for k in ("damping_factor", "gain", "max_step")}
-        solver, energy_rule = self.params["solver"], self.params["damping_rule"] == "energy"
-        base_sq = values["damping_factor"] * problem.damping
-        gain, max_step = values["gain"], values["max_step"]
-        n = problem.robot.nq
-        lower, upper = problem.robot.lower_limits, problem.robot.upper_limits
-        recorder = RecordingStack(problem)
-        levels = WeightedLevels(recorder)
-        stats: dict[str, Any] = {"qp_solves": 0}
-
-        def bounds(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            """Step bounds (rad): joint limits minus q, intersected with the max_step box."""
-            lo, up = lower - q, upper - q
-            if max_step > 0:
-                lo, up = np.maximum(lo, -max_step), np.minimum(up, max_step)
-            return lo, up
-
-        def step(stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
-            levels.update(stack)
-            lo, up = bounds(recorder.q)
-            x, Z = np.zeros(n), np.eye(n)
-            for level, (A, b) in enumerate(zip(levels.A, levels.b, strict=True)):
-                if A.shape[0] == 0 or Z.shape[1] == 0:
-                    continue
-                AZ = A @ Z
-                lambda_sq = base_sq + (0.5 * level_energy[level] if energy_rule else 0.0)
-                P = AZ.T @ AZ
-                P.flat[:: P.shape[0] + 1] += lambda_sq
-                c = AZ.T @ (A @ x - b)
-                G, h = _box_rows(Z, x, lo, up)
-                if solver == "osqp":  # OSQP takes sparse matrices only
-                    P, G = csc_matrix(P), None if G is None else csc_matrix(G)
-                z = qpsolvers.solve_qp(P, c, G, h, solver=solver)
-                stats["qp_solves"] += 1
-                if z is None:
-                    raise HqpSolverError(f"{solver} found no solution at level {level}, k={k}")
-                # The solver meets the bounds only to its tolerance; clipping keeps z = 0
-                # strictly feasible for the next level, so round-off cannot make it infeasible.
-                x = np.clip(x + Z @ z, lo, up)
-                Z = Z @ null_space(AZ, rcond=NULL_SPACE_RCOND)
-            return gain * x
-
-        info = {"damping": base_sq}
-        result = iterate(problem, step, stack=recorder, info=info)
-        result.info.update(stats)
+        stack = TaskStack(problem)
+        step = HqpStep(problem, stack, self.params)
+        result = iterate(problem, step, stack=stack, info={"damping": step.base_sq})
+        result.info["qp_solves"] = step.qp_solves
         return result

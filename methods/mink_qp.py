@@ -1,10 +1,10 @@
 """``mink``: QP-based differential IK with the mink library (module named ``mink_qp`` so that
 it is never confused with the ``mink`` package it uses).
 
-Each iteration of :func:`methods.base.iterate` (whose Pinocchio pass makes the common
+Each iteration of :func:`ikbench.methods.iterate` (whose Pinocchio pass makes the common
 stopping decision) updates a ``mink.Configuration`` at the same q_k and returns
 ``mink.solve_ik(configuration, tasks, dt=1, ...)`` as the step. The MuJoCo model is built
-from the robot's Pinocchio model (:mod:`methods.mujoco_model`, cached per robot).
+from the robot's Pinocchio model (:mod:`ikbench.methods.framework.mujoco_model`, cached per robot).
 
 Tasks: one ``mink.FrameTask`` per target, on the site of the target's frame. mink's QP is::
 
@@ -43,10 +43,10 @@ from typing import Any
 import mink
 import numpy as np
 
-from methods.base import Method, MethodParameterError, Parameter, iterate
-from methods.mujoco_model import mujoco_robot
-from methods.recording_stack import RecordingStack
-from problems import Problem, Result, TaskStack
+from ikbench.methods.framework.driver import iterate
+from ikbench.methods.framework.mujoco_model import mujoco_robot
+from ikbench.methods.framework.protocol import Method, MethodParameterError, Parameter
+from ikbench.problems import Problem, Result, TaskStack
 
 MINK_SOLVERS = ("daqp", "osqp", "proxqp", "quadprog")
 
@@ -136,11 +136,10 @@ class MinkQp(Method):
         limits: list[Any] = []
         if problem.robot.has_limits:
             limits = [mink.ConfigurationLimit(mj.model, gain=values["limit_gain"])]
-        recorder = RecordingStack(problem)
         solver, damping = self.params["solver"], values["damping"]
 
-        def step(stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
-            configuration.update(mj.to_mujoco(recorder.q))
+        def step(q: np.ndarray, stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
+            configuration.update(mj.to_mujoco(q))
             for task, target in position_only:
                 frame = configuration.get_transform_frame_to_world(target.frame, "site")
                 rotation = frame.rotation()
@@ -156,4 +155,4 @@ class MinkQp(Method):
             )
             return mj.to_pinocchio(velocity)
 
-        return iterate(problem, step, stack=recorder, info={"damping": damping})
+        return iterate(problem, step, info={"damping": damping})

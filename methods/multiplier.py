@@ -23,9 +23,57 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from methods.base import Method, Parameter, iterate
-from methods.spring import DELTA_PARAMETER, DampedSpringStep, resolve_delta
-from problems import Problem, Result, TaskStack
+from ikbench.methods.framework.damped_step import (
+    DELTA_PARAMETER,
+    DampedSpringStep,
+    resolve_delta,
+)
+from ikbench.methods.framework.driver import iterate
+from ikbench.methods.framework.protocol import Method, Parameter
+from ikbench.problems import Problem, Result, TaskStack
+
+
+class MultiplierStep:
+    """The step of Eq. 26-27 on e' (Eq. 31), and the multipliers of Eq. 41.
+
+    Attributes:
+        constrained: (target index, first row, desired rotation or None) of every target
+            that carries a multiplier.
+        lambda_pos: Position part of each multiplier, length unit.
+        lambda_rot: Orientation part of each multiplier, a rotation Lambda_k.
+    """
+
+    def __init__(self, problem: Problem, stack: TaskStack, alpha: float, delta: float) -> None:
+        self.alpha = alpha
+        self.damped_step = DampedSpringStep(stack, delta)
+        lowest = problem.n_levels - 1
+        self.constrained = [
+            (i, stack.row_start[i], t.rotation)
+            for i, t in enumerate(problem.targets)
+            if t.level < lowest or problem.n_levels == 1
+        ]
+        self.lambda_pos = [np.zeros(3) for _ in self.constrained]
+        self.lambda_rot = [np.eye(3) for _ in self.constrained]
+        self.e_prime = np.empty(stack.n_rows)
+        self.spring_column = stack.spring[:, None]
+
+    def __call__(
+        self, q: np.ndarray, stack: TaskStack, level_energy: np.ndarray, k: int
+    ) -> np.ndarray:
+        e, e_prime, spring = stack.e, self.e_prime, stack.spring
+        e_prime[:] = e
+        for j, (i, s, desired) in enumerate(self.constrained):
+            e_prime[s : s + 3] += self.lambda_pos[j]
+            if desired is not None:
+                frame_rotation = stack.frame_rotations[i]
+                e_prime[s + 3 : s + 6] = pin.log3(self.lambda_rot[j] @ desired @ frame_rotation.T)
+        energy = 0.5 * float(np.dot(spring * e_prime, e_prime))
+        delta_q = self.damped_step(stack.J, self.spring_column, e_prime, energy)
+        for j, (_, s, desired) in enumerate(self.constrained):
+            self.lambda_pos[j] += self.alpha * e[s : s + 3]
+            if desired is not None:
+                self.lambda_rot[j] = pin.exp3(self.alpha * e[s + 3 : s + 6]) @ self.lambda_rot[j]
+        return delta_q
 
 
 class Multiplier(Method):
@@ -41,36 +89,7 @@ class Multiplier(Method):
     }
 
     def solve(self, problem: Problem) -> Result:
-        alpha = float(self.params["alpha"])
         stack = TaskStack(problem)
         delta = resolve_delta(self.params["delta"], problem)
-        damped_step = DampedSpringStep(stack.n_rows, problem.robot.nq, delta)
-        lowest = problem.n_levels - 1
-        constrained = [
-            (i, stack.row_start[i], t.rotation)
-            for i, t in enumerate(problem.targets)
-            if t.level < lowest or problem.n_levels == 1
-        ]
-        lambda_pos = [np.zeros(3) for _ in constrained]
-        lambda_rot = [np.eye(3) for _ in constrained]
-        e_prime = np.empty(stack.n_rows)
-        spring = stack.spring
-        spring_column = spring[:, None]
-
-        def step(stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
-            e = stack.e
-            e_prime[:] = e
-            for j, (i, s, desired) in enumerate(constrained):
-                e_prime[s : s + 3] += lambda_pos[j]
-                if desired is not None:
-                    frame_rotation = stack.frame_rotations[i]
-                    e_prime[s + 3 : s + 6] = pin.log3(lambda_rot[j] @ desired @ frame_rotation.T)
-            energy = 0.5 * float(np.dot(spring * e_prime, e_prime))
-            delta_q = damped_step(stack.J, spring_column, e_prime, energy)
-            for j, (_, s, desired) in enumerate(constrained):
-                lambda_pos[j] += alpha * e[s : s + 3]
-                if desired is not None:
-                    lambda_rot[j] = pin.exp3(alpha * e[s + 3 : s + 6]) @ lambda_rot[j]
-            return delta_q
-
+        step = MultiplierStep(problem, stack, float(self.params["alpha"]), delta)
         return iterate(problem, step, stack=stack, info={"delta": delta})

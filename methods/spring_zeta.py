@@ -29,9 +29,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from methods.base import Method, Parameter, iterate
-from methods.spring import DELTA_PARAMETER, DampedSpringStep, resolve_delta
-from problems import Problem, Result, TaskStack
+from ikbench.methods.framework.damped_step import (
+    DELTA_PARAMETER,
+    DampedSpringStep,
+    resolve_delta,
+)
+from ikbench.methods.framework.driver import iterate
+from ikbench.methods.framework.protocol import Method, Parameter
+from ikbench.problems import Problem, Result, TaskStack
 
 
 def next_zeta(
@@ -68,6 +73,49 @@ def level_scales(
     return out
 
 
+class ZetaStep:
+    """The step of Eq. 26-27 with K_k of Eq. 33, and the state of Eq. 34.
+
+    Attributes:
+        zeta: The schedule variable zeta_k.
+        previous_energy: The scaled energy V_{k-1} of the last step (None before the first).
+        scales: Spring scale of each level at zeta_k.
+        zeta_trace: zeta_k of every step taken.
+    """
+
+    def __init__(self, problem: Problem, stack: TaskStack, params: dict, delta: float) -> None:
+        self.zeta0 = float(params["zeta0"])
+        self.decrement = float(params["decrement"])
+        self.ratio = float(params["ratio"])
+        self.scaling = params["level_scaling"]
+        self.n_levels = problem.n_levels
+        self.damped_step = DampedSpringStep(stack, delta)
+        self.zeta = initial_zeta(self.zeta0, self.n_levels, self.scaling)
+        self.previous_energy: float | None = None
+        self.scales = level_scales(
+            self.zeta, self.n_levels, self.scaling, np.ones(self.n_levels), self.zeta0
+        )
+        self.scaled_spring = (stack.spring * self.scales[stack.row_level])[:, None]
+        self.zeta_trace: list[float] = []
+
+    def __call__(
+        self, q: np.ndarray, stack: TaskStack, level_energy: np.ndarray, k: int
+    ) -> np.ndarray:
+        zeta = self.zeta
+        self.zeta_trace.append(zeta)
+        energy = float(np.dot(level_energy, self.scales))  # V_k with K_k (Eq. 20, 33)
+        delta_q = self.damped_step(stack.J, self.scaled_spring, stack.e, energy)
+        new_zeta = next_zeta(
+            zeta, energy, self.previous_energy, self.zeta0, self.decrement, self.ratio
+        )
+        if new_zeta != zeta:
+            level_scales(new_zeta, self.n_levels, self.scaling, self.scales, self.zeta0)
+            np.multiply(stack.spring, self.scales[stack.row_level], out=self.scaled_spring[:, 0])
+        self.zeta = new_zeta
+        self.previous_energy = energy
+        return delta_q
+
+
 class SpringZeta(Method):
     """Virtual springs with zeta-shrunk low-priority springs (Eq. 26, 27, 33, 34)."""
 
@@ -99,35 +147,10 @@ class SpringZeta(Method):
     }
 
     def solve(self, problem: Problem) -> Result:
-        zeta0 = float(self.params["zeta0"])
-        decrement = float(self.params["decrement"])
-        ratio = float(self.params["ratio"])
-        scaling = self.params["level_scaling"]
         stack = TaskStack(problem)
         delta = resolve_delta(self.params["delta"], problem)
-        damped_step = DampedSpringStep(stack.n_rows, problem.robot.nq, delta)
-        n_levels = problem.n_levels
-        row_level = stack.row_level
-        zeta_start = initial_zeta(zeta0, n_levels, scaling)
-        scales = level_scales(zeta_start, n_levels, scaling, np.ones(n_levels), zeta0)
-        scaled_spring = (stack.spring * scales[row_level])[:, None]
-        state = {"zeta": zeta_start, "previous": None}
-        zeta_trace: list[float] = []
-
-        def step(stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
-            zeta = state["zeta"]
-            zeta_trace.append(zeta)
-            energy = float(np.dot(level_energy, scales))  # V_k with K_k (Eq. 20, 33)
-            delta_q = damped_step(stack.J, scaled_spring, stack.e, energy)
-            new_zeta = next_zeta(zeta, energy, state["previous"], zeta0, decrement, ratio)
-            if new_zeta != zeta:
-                level_scales(new_zeta, n_levels, scaling, scales, zeta0)
-                np.multiply(stack.spring, scales[row_level], out=scaled_spring[:, 0])
-            state["zeta"] = new_zeta
-            state["previous"] = energy
-            return delta_q
-
+        step = ZetaStep(problem, stack, self.params, delta)
         result = iterate(problem, step, stack=stack, info={"delta": delta})
-        result.info["final_zeta"] = state["zeta"]
-        result.info["zeta_trace"] = np.array(zeta_trace)
+        result.info["final_zeta"] = step.zeta
+        result.info["zeta_trace"] = np.array(step.zeta_trace)
         return result

@@ -1,76 +1,75 @@
 """ikbench's common problem interface: robots, prioritized targets, problems, results."""
 
-from problems.evaluation import Evaluation, evaluate
-from problems.exceptions import (
+from ikbench.problems.catalog import (
+    ROBOTS,
+    SHIPPED_ROBOTS,
+    CatalogRobot,
+    FrameRoles,
+    build_paper9,
+    get_robot,
+)
+from ikbench.problems.evaluation import Evaluation, evaluate
+from ikbench.problems.exceptions import (
     IkBenchError,
     ProblemDefinitionError,
     UnknownFrameError,
     UnknownRobotError,
     UnknownSuiteError,
 )
-from problems.files import ProblemFileError, dump_problems, load_problems
-from problems.generators import FAMILY_SPECS, generate
-from problems.kinematics import TaskStack
-from problems.layouts import SHIPPED_ROBOTS
-from problems.paper import paper_problems, singular_test_optimum_v1
-from problems.problem import Problem
-from problems.reference import (
-    Reference,
-    ReferenceSettings,
-    attach_references,
-    reference_for,
-    solve_reference,
-    with_reference,
-)
-from problems.result import Result, Status
-from problems.robot import Robot, estimate_reach
-from problems.robots import ROBOTS, build_paper9, get_robot
-from problems.springs import SpringRules, spring_rules
-from problems.stopping import StoppingRule
-from problems.suites import DEFAULT_SUITES, SUITES, Suite, build_suite
-from problems.target import Target
-from problems.urdf_robots import URDF_ROBOTS, example_robot_data_dir, example_robot_urdf
+from ikbench.problems.families import FAMILIES, generate, get_family
+from ikbench.problems.files import ProblemFileError, dump_problems, load_problems
+from ikbench.problems.generation import Family, TaskSpec
+from ikbench.problems.kinematics import TaskStack
+from ikbench.problems.paper import paper_problems, singular_test_optimum_v1
+from ikbench.problems.problem import Problem
+from ikbench.problems.reference import ReferenceSettings, with_reference
+from ikbench.problems.result import Result, Status
+from ikbench.problems.robot import Robot
+from ikbench.problems.robot_data import example_robot_data_dir, example_robot_urdf
+from ikbench.problems.springs import spring_rules
+from ikbench.problems.stopping import StoppingRule
+from ikbench.problems.suites import DEFAULT_SUITES, SUITES, Suite, build_suite, get_suite
+from ikbench.problems.target import Target
 
 __all__ = (
     "DEFAULT_SUITES",
-    "FAMILY_SPECS",
+    "FAMILIES",
     "ROBOTS",
     "SHIPPED_ROBOTS",
     "SUITES",
-    "URDF_ROBOTS",
+    "CatalogRobot",
     "Evaluation",
+    "Family",
+    "FrameRoles",
     "IkBenchError",
     "Problem",
     "ProblemDefinitionError",
     "ProblemFileError",
-    "Reference",
     "ReferenceSettings",
     "Result",
     "Robot",
-    "SpringRules",
     "Status",
     "StoppingRule",
     "Suite",
     "Target",
+    "TaskSpec",
     "TaskStack",
     "UnknownFrameError",
     "UnknownRobotError",
     "UnknownSuiteError",
-    "attach_references",
     "build_paper9",
     "build_suite",
     "dump_problems",
-    "estimate_reach",
     "evaluate",
     "example_robot_data_dir",
     "example_robot_urdf",
     "generate",
+    "get_family",
     "get_robot",
+    "get_suite",
     "load_problems",
     "paper_problems",
-    "reference_for",
     "singular_test_optimum_v1",
-    "solve_reference",
     "spring_rules",
     "with_reference",
 )

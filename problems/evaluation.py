@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from problems.kinematics import TaskStack
-from problems.problem import Problem
+from ikbench.problems.kinematics import TaskStack
+from ikbench.problems.problem import Problem
 
 
 @dataclass(frozen=True)

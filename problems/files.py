@@ -21,14 +21,14 @@ import pinocchio as pin
 import yaml
 from pydantic import ValidationError
 
-from problems.exceptions import ProblemDefinitionError, UnknownRobotError
-from problems.problem import Problem
-from problems.robot import Robot
-from problems.robots import ROBOTS, get_robot
-from problems.schema import FORMAT_NAME, FORMAT_VERSION, ProblemFile, ProblemSpec, RobotSpec
-from problems.springs import spring_rules
-from problems.stopping import StoppingRule
-from problems.target import Target
+from ikbench.problems.catalog import ROBOTS, get_robot
+from ikbench.problems.exceptions import ProblemDefinitionError, UnknownRobotError
+from ikbench.problems.problem import Problem
+from ikbench.problems.robot import Robot
+from ikbench.problems.schema import FORMAT_NAME, FORMAT_VERSION, ProblemFile, ProblemSpec, RobotSpec
+from ikbench.problems.springs import spring_rules
+from ikbench.problems.stopping import StoppingRule
+from ikbench.problems.target import Target
 
 _FIELD_IN_MESSAGE = re.compile(r"^(?:Value error, )?([A-Za-z_][\w.\[\]]*): (.*)$", re.S)
 _URDF_SPECS: weakref.WeakKeyDictionary[Robot, dict[str, Any]] = weakref.WeakKeyDictionary()

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from problems.problem import Problem
+from ikbench.problems.problem import Problem
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from problems.problem import Problem
-from problems.robots import get_robot
-from problems.springs import spring_rules
-from problems.stopping import StoppingRule
-from problems.target import Target
+from ikbench.problems.catalog import get_robot
+from ikbench.problems.problem import Problem
+from ikbench.problems.springs import spring_rules
+from ikbench.problems.stopping import StoppingRule
+from ikbench.problems.target import Target
 
 # Eq. 39 and 42: the end effector's z axis points along world +x (a pitch of +90 deg).
 PAPER_R1 = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])

@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import hashlib
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from problems.exceptions import ProblemDefinitionError
-from problems.robot import Robot
-from problems.stopping import StoppingRule
-from problems.target import Target
+from ikbench.problems.exceptions import ProblemDefinitionError
+from ikbench.problems.robot import Robot
+from ikbench.problems.springs import spring_rules
+from ikbench.problems.stopping import StoppingRule
+from ikbench.problems.target import Target
 
 
 @dataclass(frozen=True, eq=False)
@@ -24,10 +24,13 @@ class Problem:
         robot: The robot.
         targets: Targets, any number, on contiguous priority levels 0..n_levels-1.
         q0: Initial configuration, shape (robot.nq,), rad (or length unit for prisms).
-        stopping: Convergence rule shared by all methods and the evaluator.
+        stopping: Convergence rule shared by all methods and the evaluator; default: every
+            target of every level within 0.1 mm and 0.01 deg, in the robot's length unit
+            (:meth:`StoppingRule.tolerances`).
         max_iter: Cap on configuration updates.
         damping: The problem-scaled damping constant delta of Eq. 26 / Eq. 38, in the
             problem's energy unit; spring-type methods use it unless told otherwise.
+            Default: Eq. 38 for the robot's reach (:func:`spring_rules`).
         family: Problem family, e.g. ``paper``.
         tags: Free labels (``singular``, ``unreachable`` ...).
         seed: Seed of the generator that made this problem, if any.
@@ -40,9 +43,9 @@ class Problem:
     robot: Robot
     targets: tuple[Target, ...]
     q0: np.ndarray
-    stopping: StoppingRule = field(default_factory=StoppingRule)
+    stopping: StoppingRule | None = None
     max_iter: int = 1000
-    damping: float = 1e-3
+    damping: float | None = None
     family: str = ""
     tags: tuple[str, ...] = ()
     seed: int | None = None
@@ -54,13 +57,15 @@ class Problem:
             raise ProblemDefinitionError("id", "must be a non-empty string")
         where = f"problem {self.id!r}"
         if not isinstance(self.robot, Robot):
-            raise ProblemDefinitionError(f"{where}: robot", "must be a problems.Robot")
+            raise ProblemDefinitionError(f"{where}: robot", "must be an ikbench.problems.Robot")
         targets = tuple(self.targets)
         if not targets:
             raise ProblemDefinitionError(f"{where}: targets", "at least one target is required")
         for i, target in enumerate(targets):
             if not isinstance(target, Target):
-                raise ProblemDefinitionError(f"{where}: targets[{i}]", "must be a problems.Target")
+                raise ProblemDefinitionError(
+                    f"{where}: targets[{i}]", "must be an ikbench.problems.Target"
+                )
             self.robot.frame_id(target.frame, f"{where}: targets[{i}].frame")
         levels = sorted({t.level for t in targets})
         if levels != list(range(len(levels))):
@@ -78,6 +83,11 @@ class Problem:
         q0 = q0.copy()
         q0.setflags(write=False)
         object.__setattr__(self, "q0", q0)
+        if self.stopping is None:
+            rule = StoppingRule.tolerances(self.robot.mm_per_unit, range(len(levels)))
+            object.__setattr__(self, "stopping", rule)
+        if self.damping is None:
+            object.__setattr__(self, "damping", spring_rules(self.robot.reach).delta)
         if not isinstance(self.stopping, StoppingRule):
             raise ProblemDefinitionError(f"{where}: stopping", "must be a StoppingRule")
         if any(level >= len(levels) for level in self.stopping.levels):
@@ -92,7 +102,9 @@ class Problem:
             raise ProblemDefinitionError(
                 f"{where}: max_iter", f"must be an int >= 0, got {self.max_iter!r}"
             )
-        if not (math.isfinite(self.damping) and self.damping > 0):
+        if not (isinstance(self.damping, int | float) and math.isfinite(self.damping)) or (
+            self.damping <= 0
+        ):
             raise ProblemDefinitionError(
                 f"{where}: damping", f"must be positive, got {self.damping}"
             )
@@ -133,8 +145,3 @@ class Problem:
         h.update(self.stopping.describe().encode())
         h.update(np.array([self.max_iter, self.damping], dtype=float).tobytes())
         return h.hexdigest()[:16]
-
-
-def levels_of(targets: Sequence[Target]) -> np.ndarray:
-    """Priority level of each target as an int array."""
-    return np.array([t.level for t in targets], dtype=int)

@@ -5,7 +5,7 @@ A slow, robust SciPy solve, independent of every benchmarked method:
 1. Level 0: ``scipy.optimize.least_squares`` (trust-region reflective, joint limits as
    bounds, exact Jacobian) on the level-0 residual ``sqrt(k) e(q)``, from ``n_starts``
    starts: q0 and random configurations drawn within the sampling bounds of
-   :mod:`problems.generators` (seeded by the problem's content hash). If the level-0
+   :mod:`ikbench.problems.generation` (seeded by the problem's content hash). If the level-0
    optimum is known (0 by construction) and no start attains it, up to 3 more batches of
    starts are tried.
 2. Level l >= 1, from the best feasible solutions of level l-1 and from the starts:
@@ -47,9 +47,9 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import least_squares, minimize
 
-from problems.generators import sampling_bounds
-from problems.kinematics import TaskStack
-from problems.problem import Problem
+from ikbench.problems.generation import sampling_bounds
+from ikbench.problems.kinematics import TaskStack
+from ikbench.problems.problem import Problem
 
 ALGORITHM_VERSION = 1
 CACHE_ENV = "IKBENCH_CACHE"
@@ -409,13 +409,3 @@ def with_reference(
     if merged == known:
         return problem
     return dataclasses.replace(problem, reference_level_energy=merged)
-
-
-def attach_references(
-    problems: Sequence[Problem],
-    settings: ReferenceSettings | None = None,
-    *,
-    use_cache: bool = True,
-) -> list[Problem]:
-    """:func:`with_reference` of each problem."""
-    return [with_reference(p, settings, use_cache=use_cache) for p in problems]

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from problems.evaluation import Evaluation
+    from ikbench.problems.evaluation import Evaluation
 
 
 class Status(StrEnum):

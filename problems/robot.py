@@ -10,7 +10,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
-from problems.exceptions import ProblemDefinitionError, UnknownFrameError
+from ikbench.problems.exceptions import ProblemDefinitionError, UnknownFrameError
 
 LengthUnit = Literal["mm", "m"]
 MM_PER_UNIT: dict[str, float] = {"mm": 1.0, "m": 1000.0}
@@ -117,6 +117,7 @@ class Robot:
         length_unit: LengthUnit = "m",
         reach: float | None = None,
         locked_joints: Iterable[str] = (),
+        source: str | None = None,
     ) -> Robot:
         """Load a fixed-base robot from a URDF file (kinematics only, no meshes).
 
@@ -128,6 +129,7 @@ class Robot:
             reach: L for the spring rules, in ``length_unit``; defaults to
                 :func:`estimate_reach` over ``frames`` (or all frames).
             locked_joints: Joints to freeze at their neutral value (e.g. gripper fingers).
+            source: Recorded as :attr:`source` (default: the path).
         """
         path = Path(path)
         if not path.is_file():
@@ -148,7 +150,7 @@ class Robot:
             length_unit=length_unit,
             reach=float(reach),
             frames=tuple(frames),
-            source=str(path),
+            source=source or str(path),
         )
 
 

@@ -17,7 +17,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from problems.target import ORTHONORMAL_TOL
+from ikbench.problems.target import ORTHONORMAL_TOL
 
 FORMAT_NAME = "ikbench-problems"
 FORMAT_VERSION = 1

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
-from problems.exceptions import ProblemDefinitionError
+from ikbench.problems.exceptions import ProblemDefinitionError
+
+POSITION_TOL_MM = 0.1  # the tolerance rule: every target within 0.1 mm ...
+ORIENTATION_TOL_DEG = 0.01  # ... and 0.01 deg
 
 
 @dataclass(frozen=True)
@@ -28,7 +32,7 @@ class StoppingRule:
         levels: Priority levels the rule applies to (0 = highest).
     """
 
-    energy_tol: float | None = 0.1
+    energy_tol: float | None = None
     position_tol: float | None = None
     orientation_tol_deg: float | None = None
     levels: tuple[int, ...] = (0,)
@@ -49,6 +53,16 @@ class StoppingRule:
                 "stopping.levels", f"must be levels >= 0, got {self.levels}"
             )
         object.__setattr__(self, "levels", tuple(int(level) for level in self.levels))
+
+    @classmethod
+    def tolerances(cls, mm_per_unit: float, levels: Iterable[int] = (0,)) -> StoppingRule:
+        """0.1 mm (in a length unit of ``mm_per_unit`` millimetres) and 0.01 deg on every
+        target of ``levels``."""
+        return cls(
+            position_tol=POSITION_TOL_MM / mm_per_unit,
+            orientation_tol_deg=ORIENTATION_TOL_DEG,
+            levels=tuple(levels),
+        )
 
     @property
     def orientation_tol_rad(self) -> float | None:

@@ -5,11 +5,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from problems.exceptions import UnknownSuiteError
-from problems.generators import FAMILY_SPECS, generate
-from problems.layouts import SHIPPED_ROBOTS
-from problems.paper import paper_problems
-from problems.problem import Problem
+from ikbench.problems.exceptions import UnknownSuiteError
+from ikbench.problems.families import FAMILIES, Family
+from ikbench.problems.paper import paper_problems
+from ikbench.problems.problem import Problem
 
 
 @dataclass(frozen=True)
@@ -21,27 +20,28 @@ class Suite:
         build: ``build(count, seed) -> problems``; fixed suites ignore both arguments.
         description: One line for ``ikbench list``.
         default_count: Problems generated when ``--count`` is not given.
+        record_traces: Whether result rows keep each solve's per-iteration energies and its
+            initial and final posture (for figures of individual solves).
     """
 
     name: str
     build: Callable[[int | None, int | None], list[Problem]]
     description: str
     default_count: int | None = None
+    record_traces: bool = False
 
 
-# Default sample of every generated family: four problems per shipped robot, so that
-# ``ikbench run`` with no arguments stays well under 5 minutes on 2 cores (docs/problems.md).
-FAMILY_DEFAULT_COUNT = 4 * len(SHIPPED_ROBOTS)
+PROBLEMS_PER_ROBOT = 4  # default sample: keeps ``ikbench run`` well under 5 minutes on 2 cores
 
 
-def _family_suite(family: str) -> Suite:
+def _family_suite(family: Family) -> Suite:
+    default_count = PROBLEMS_PER_ROBOT * len(family.robots)
+
     def build(count: int | None, seed: int | None) -> list[Problem]:
-        return generate(family, FAMILY_DEFAULT_COUNT if count is None else count, seed)
+        return family.generate(default_count if count is None else count, seed)
 
-    spec = FAMILY_SPECS[family]
-    return Suite(
-        family, build, f"{spec.description} ({', '.join(SHIPPED_ROBOTS)})", FAMILY_DEFAULT_COUNT
-    )
+    description = f"{family.description} ({', '.join(family.robots)})"
+    return Suite(family.name, build, description, default_count)
 
 
 SUITES: dict[str, Suite] = {
@@ -49,19 +49,24 @@ SUITES: dict[str, Suite] = {
         "paper",
         lambda count, seed: paper_problems(),
         "Section 6 of the paper: Tests 1-4 and the singular test on paper9 (mm)",
+        record_traces=True,
     ),
-    **{family: _family_suite(family) for family in FAMILY_SPECS},
+    **{name: _family_suite(family) for name, family in FAMILIES.items()},
 }
 
-DEFAULT_SUITES: tuple[str, ...] = ("paper", *FAMILY_SPECS)
+DEFAULT_SUITES: tuple[str, ...] = tuple(SUITES)
 
 
-def build_suite(name: str, count: int | None = None, seed: int | None = None) -> list[Problem]:
-    """Problems of suite ``name``; the same (count, seed) gives identical problems."""
+def get_suite(name: str) -> Suite:
+    """The suite called ``name``."""
     try:
-        suite = SUITES[name]
+        return SUITES[name]
     except KeyError:
         raise UnknownSuiteError(
             f"unknown suite {name!r}; available: {', '.join(sorted(SUITES))}"
         ) from None
-    return suite.build(count, seed)
+
+
+def build_suite(name: str, count: int | None = None, seed: int | None = None) -> list[Problem]:
+    """Problems of suite ``name``; the same (count, seed) gives identical problems."""
+    return get_suite(name).build(count, seed)

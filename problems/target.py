@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from problems.exceptions import ProblemDefinitionError
+from ikbench.problems.exceptions import ProblemDefinitionError
 
 ORTHONORMAL_TOL = 1e-6
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from problems import Problem, StoppingRule, Target, get_robot, spring_rules
+from ikbench.problems import Problem, StoppingRule, Target, get_robot, spring_rules
 
 
 def fk(robot_name: str, q: np.ndarray, frame: str) -> pin.SE3:

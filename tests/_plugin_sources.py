@@ -7,15 +7,15 @@ from pathlib import Path
 
 import pytest
 
-from methods import registry
+from ikbench.methods.framework import registry
 
 # Protocol only, no base class: a good method, and one for each kind of malformed answer.
 MISBEHAVING = textwrap.dedent(
     """
     import numpy as np
 
-    from methods import iterate
-    from problems import Result, Status
+    from ikbench.methods import iterate
+    from ikbench.problems import Result, Status
 
 
     class Fine:
@@ -26,7 +26,7 @@ MISBEHAVING = textwrap.dedent(
             self.gain = gain
 
         def solve(self, problem):
-            from methods.spring_zeta import SpringZeta
+            from ikbench.methods.spring_zeta import SpringZeta
 
             return SpringZeta().solve(problem)
 
@@ -70,7 +70,7 @@ COUNTING = textwrap.dedent(
     """
     import os
 
-    from methods.spring_zeta import SpringZeta
+    from ikbench.methods.spring_zeta import SpringZeta
 
 
     class Counting:

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bench.cli import main
+from ikbench.bench.cli import main
 
 # A few paper variants: the proposed method, one converging and one failing multiplier.
 PAPER_METHODS = ("spring_zeta", "multiplier:alpha=0.4", "multiplier:alpha=1.2")
@@ -39,11 +39,14 @@ def _row(family: str, robot: str, index: int, method: str, rng: np.random.Genera
         "n_levels": 2,
         "n_targets": 2,
         "seed": 7,
-        "stopping_rule": "V[0]<0.1",
+        "stop_energy_tol": 0.1,
+        "stop_position_tol_mm": np.nan,
+        "stop_orientation_tol_deg": np.nan,
+        "stop_levels": "0",
         "max_iter": 200,
         "method": method,
         "method_label": method,
-        "params": "",
+        "non_default_params": "",
         "status": "converged" if verified else "max_iter",
         "verified": verified,
         "iterations": iterations,

@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import pytest
 
-from bench.benchmarking import SPEED_GOALS, BenchmarkCase, benchmark_problems
-from bench.speed import SpeedFigure, format_speed_table
-from methods.plugins import PluginError, load_plugins
-from methods.registry import MethodVariant, parse_method_spec, registered_methods
+from ikbench.bench.measure.benchmarks import SPEED_GOALS, BenchmarkCase, benchmark_problems
+from ikbench.bench.measure.speed import SpeedFigure, format_speed_table
+from ikbench.methods.framework.plugins import PluginError, load_plugins
+from ikbench.methods.framework.registry import MethodVariant, parse_method_spec, registered_methods
 
 TIMING_OPTIONS = (
     "benchmark_only",

@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from methods import Method, Parameter, register_method
-from problems import Problem, Result, Status
+from ikbench.methods import Method, Parameter, register_method
+from ikbench.problems import Problem, Result, Status
 
 
 def _unchanged(problem: Problem) -> Result:

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from problems import TaskStack, paper_problems
+from ikbench.problems import TaskStack, paper_problems
 
 SQRT2_PI_2 = math.sqrt(2.0) * math.pi / 2.0
 

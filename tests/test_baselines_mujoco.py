@@ -7,8 +7,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from methods.mujoco_model import MujocoConversionError, mujoco_robot
-from problems import ROBOTS, Robot, build_paper9, get_robot
+from ikbench.methods.framework.mujoco_model import MujocoConversionError, mujoco_robot
+from ikbench.problems import ROBOTS, Robot, build_paper9, get_robot
 
 TOL = 1e-9
 N_CONFIGURATIONS = 5

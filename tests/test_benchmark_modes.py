@@ -16,8 +16,8 @@ import pandas as pd
 import pytest
 from _plugin_sources import COUNTING, write_plugin
 
-from bench.benchmarking import paper_tests
-from bench.from_benchmark import BenchmarkJsonError, convert
+from ikbench.bench.measure.benchmarks import paper_tests
+from ikbench.bench.measure.from_benchmark import BenchmarkJsonError, convert
 
 ROOT = Path(__file__).resolve().parents[1]
 SELECT = "plugin_counting and paper/test"

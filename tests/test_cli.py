@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from bench.cli import main
+from ikbench.bench.cli import main
 
 
 def test_run_paper_suite_writes_results_and_prints_table2(
@@ -33,7 +33,7 @@ def test_run_paper_suite_writes_results_and_prints_table2(
     frame = pd.read_csv(tmp_path / "results.csv")
     assert len(frame) == 10  # 5 problems x 2 variants
     required = [
-        "problem_id", "family", "robot", "method", "params", "status", "iterations",
+        "problem_id", "family", "robot", "method", "param_alpha", "status", "iterations",
         "wall_time_s", "energy_l0", "t0_pos_err_mm", "t0_rot_err_deg", "t1_pos_err_mm",
     ]  # fmt: skip
     assert set(required) <= set(frame.columns)

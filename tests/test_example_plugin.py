@@ -19,10 +19,11 @@ import pandas as pd
 import pytest
 from _plugin_sources import sandbox_registry
 
-from bench.benchmarking import paper_tests
-from bench.runner import solve_one
-from methods.plugins import load_plugins
-from methods.registry import method_origin, parse_method_spec
+from ikbench.bench.measure.benchmarks import paper_tests
+from ikbench.bench.run.job import Job
+from ikbench.bench.run.solve import solve_one
+from ikbench.methods.framework.plugins import load_plugins
+from ikbench.methods.framework.registry import method_origin, parse_method_spec
 
 __all__ = ("sandbox_registry",)
 
@@ -88,7 +89,7 @@ def test_installed_example_is_discovered_listed_and_run(installed_target, tmp_pa
     assert set(frame["method"]) == {"jacobian_transpose"}
     assert len(tests) == len(paper_tests())
     assert (tests["status"] == "converged").all() and tests["verified"].all()
-    assert set(frame["params"]) == {"level_weight=0.0001;step_scale=0.9"}
+    assert set(frame["param_level_weight"]) == {0.0001} and set(frame["param_step_scale"]) == {0.9}
 
 
 def _installed_here() -> bool:
@@ -111,8 +112,8 @@ def test_the_example_module_loads_with_plugin_path_and_converges() -> None:
     assert str(MODULE_FILE) in method_origin("jacobian_transpose")
     variant = parse_method_spec("jacobian_transpose")
     for problem in paper_tests():  # reachable for the top level; verified by the evaluator
-        row = solve_one(problem, variant, "paper").row
+        row = solve_one(Job(problem, variant, "paper")).row
         assert row["status"] == "converged" and row["verified"], (problem.id, row["message"])
         assert row["energy_l0"] < 0.1
     weighted_equally = parse_method_spec("jacobian_transpose:level_weight=1.0")
-    assert solve_one(paper_tests()[0], weighted_equally).row["status"] != "error"
+    assert solve_one(Job(paper_tests()[0], weighted_equally)).row["status"] != "error"

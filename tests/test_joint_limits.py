@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from _factories import two_level_problem
 
-from methods import Multiplier, Spring, SpringZeta, iterate
-from problems import Problem, Robot, TaskStack, build_paper9, evaluate
+from ikbench.methods import Multiplier, Spring, SpringZeta, iterate
+from ikbench.problems import Problem, Robot, TaskStack, build_paper9, evaluate
 
 LIMIT_RAD = 0.6
 
@@ -38,7 +38,7 @@ def test_clamped_joint_gets_a_zero_column_on_the_next_step() -> None:
     problem = limited_problem(1)
     seen: list[tuple[np.ndarray, np.ndarray]] = []
 
-    def step(stack: TaskStack, energy: np.ndarray, k: int) -> np.ndarray:
+    def step(q: np.ndarray, stack: TaskStack, energy: np.ndarray, k: int) -> np.ndarray:
         dq = 2.0 * stack.J.T @ (stack.spring * stack.e) / (np.linalg.norm(stack.J) ** 2 + 1.0)
         seen.append((stack.J.copy(), dq.copy()))
         return dq

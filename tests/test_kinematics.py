@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from problems import StoppingRule, TaskStack, get_robot, paper_problems
+from ikbench.problems import StoppingRule, TaskStack, get_robot, paper_problems
 
 LINK_MM = 200.0
 

@@ -9,17 +9,23 @@ import pandas as pd
 import pytest
 from scipy.optimize import minimize
 
-from bench import run, table2
-from bench.defaults import PAPER_METHODS
-from bench.table2 import PAPER_TESTS, alpha_sweep, methods_on_paper_tests
-from methods import parse_method_spec
-from problems import evaluate, paper_problems, singular_test_optimum_v1
+from ikbench.bench.report.paper_tables import (
+    PAPER_TESTS,
+    alpha_sweep,
+    methods_on_paper_tests,
+    table2,
+)
+from ikbench.bench.results import results_frame
+from ikbench.bench.run.plan import PAPER_METHODS
+from ikbench.bench.run.sweep import run
+from ikbench.methods import parse_method_spec
+from ikbench.problems import evaluate, paper_problems, singular_test_optimum_v1
 
 
 @pytest.fixture(scope="module")
 def paper_results() -> pd.DataFrame:
     variants = [parse_method_spec(spec) for spec in PAPER_METHODS]
-    return pd.DataFrame([s.row for s in run(paper_problems(), variants, quiet=True)])
+    return results_frame(s.row for s in run(paper_problems(), variants, quiet=True))
 
 
 def test_every_paper_test_converges_for_spring_zeta(paper_results: pd.DataFrame) -> None:

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pandas as pd
 import pytest
 from _plugin_sources import MISBEHAVING, sandbox_registry, write_plugin
 
-from bench.cli import main
-from problems import paper_problems
+from ikbench.bench.cli import main
+from ikbench.bench.results import read_results
+from ikbench.problems import paper_problems
 
 __all__ = ("sandbox_registry",)
 
@@ -27,7 +27,7 @@ def test_run_records_every_failure_of_a_plugin_and_goes_on(tmp_path, plugin_file
     for method in [*methods, "plugin_fine:gain=2.0"]:
         args += ["--method", method]
     assert main([*args, "--quiet", "--no-report"]) == 0
-    frame = pd.read_csv(tmp_path / "results.csv", keep_default_na=False)
+    frame = read_results(tmp_path / "results.csv")
     assert len(frame) == len(paper_problems()) * (len(methods) + 1)
     by_method = {name: group for name, group in frame.groupby("method")}
     where = f"(plugin file {str(plugin_file.resolve())!r})"
@@ -45,7 +45,8 @@ def test_run_records_every_failure_of_a_plugin_and_goes_on(tmp_path, plugin_file
     fine = by_method["plugin_fine"]  # the run went on: the good plugin method solved
     tests = fine[fine["problem_id"] != "paper/singular"]
     assert (tests["status"] == "converged").all() and tests["verified"].all()
-    assert set(fine["params"]) == {"gain=2.0"}
+    assert set(fine["param_gain"]) == {2.0}
+    assert set(fine["non_default_params"]) == {("gain",)}
 
 
 def test_list_shows_plugin_methods_with_their_origin(plugin_file, capsys) -> None:

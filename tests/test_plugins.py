@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from _plugin_sources import MISBEHAVING, sandbox_registry, write_plugin
 
-from methods import registry
-from methods.plugins import (
+from ikbench.methods.framework import registry
+from ikbench.methods.framework.plugins import (
     ENTRY_POINT_GROUP,
     ENV_VAR,
     PluginError,

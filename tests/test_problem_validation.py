@@ -7,14 +7,16 @@ import dataclasses
 import numpy as np
 import pytest
 
-from problems import (
+from ikbench.problems import (
     Problem,
     ProblemDefinitionError,
     StoppingRule,
     Target,
     UnknownFrameError,
+    evaluate,
     get_robot,
     paper_problems,
+    spring_rules,
 )
 
 
@@ -106,3 +108,19 @@ def test_valid_problem_is_immutable(good: Problem) -> None:
     with pytest.raises(ValueError, match="read-only"):
         good.q0[0] = 1.0
     assert get_robot("paper9") is good.robot
+
+
+def test_defaults_come_from_the_robot_not_from_the_papers_millimetres() -> None:
+    """A 7-joint arm in metres built without a stopping rule: 0.1 mm and 0.01 deg in metres on
+    every level, Eq. 38 damping for its reach, and no false convergence at q0."""
+    robot = get_robot("panda")
+    tcp = Target("panda_hand_tcp", [0.5, 0.2, 0.4], np.eye(3), kf=1.0, km=1.0, level=0)
+    elbow = Target("panda_link4", [0.3, 0.0, 0.6], None, kf=1.0, km=0.0, level=1)
+    problem = Problem("mine/panda", robot, (tcp, elbow), np.zeros(robot.nq))
+    assert problem.stopping == StoppingRule(
+        position_tol=1e-4, orientation_tol_deg=0.01, levels=(0, 1)
+    )
+    assert problem.damping == spring_rules(robot.reach).delta
+    assert not evaluate(problem, problem.q0).converged
+    with pytest.raises(ProblemDefinitionError, match="at least one tolerance"):
+        StoppingRule()

@@ -10,11 +10,17 @@ import pinocchio as pin
 import pytest
 import yaml
 
-from bench.cli import main
-from problems import DEFAULT_SUITES, build_suite, dump_problems, load_problems
-from problems.files import ProblemFileError
-from problems.springs import spring_rules
-from problems.urdf_robots import URDF_ROBOTS, example_robot_urdf
+from ikbench.bench.cli import main
+from ikbench.problems import (
+    DEFAULT_SUITES,
+    ROBOTS,
+    build_suite,
+    dump_problems,
+    example_robot_urdf,
+    load_problems,
+)
+from ikbench.problems.files import ProblemFileError
+from ikbench.problems.springs import spring_rules
 
 
 def _same(a, b):
@@ -150,7 +156,7 @@ def test_nothing_runs_from_a_file_that_failed_validation(tmp_path, capsys):
 
 
 def test_handwritten_file_with_quaternion_paper_springs_and_urdf(tmp_path):
-    spec = URDF_ROBOTS["ur5"]
+    spec = ROBOTS["ur5"]
     quaternion = [
         0.0,
         0.0,

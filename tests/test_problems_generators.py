@@ -5,19 +5,25 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from problems import FAMILY_SPECS, SHIPPED_ROBOTS, build_suite, evaluate, generate, get_robot
-from problems.bounds import frame_distance_bound, frame_reach_bound
-from problems.generators import (
+from ikbench.problems import (
+    FAMILIES,
+    ROBOTS,
+    SHIPPED_ROBOTS,
+    build_suite,
+    evaluate,
+    generate,
+    get_family,
+    get_robot,
+)
+from ikbench.problems.bounds import frame_distance_bound, frame_reach_bound
+from ikbench.problems.generation import (
     CONFLICT_MARGIN,
-    POSITION_TOL_MM,
     random_configuration,
     sampling_bounds,
-    witness_configuration,
 )
-from problems.layouts import LAYOUTS, SINGULAR_FRAME, SINGULAR_Q0_RAD
-from problems.springs import spring_rules
+from ikbench.problems.springs import spring_rules
+from ikbench.problems.stopping import POSITION_TOL_MM
 
-FAMILIES = tuple(FAMILY_SPECS)
 N = 2 * len(SHIPPED_ROBOTS)  # two problems per robot
 
 
@@ -83,7 +89,7 @@ def test_targets_from_the_witness_configuration_have_zero_error(family):
     checked = 0
     for problem in generate(family, N, seed=3):
         robot, index = problem.robot.name, int(problem.id.rsplit("/", 1)[1])
-        q = witness_configuration(family, robot, index, problem.seed)
+        q = get_family(family).witness(robot, index, problem.seed)
         evaluation = evaluate(problem, q)
         for i, target in enumerate(problem.targets):
             if target.level in _satisfiable_levels(problem):
@@ -112,7 +118,7 @@ def test_conflicts_are_certified_by_the_distance_bound():
     for problem in generate("conflict", 3 * len(SHIPPED_ROBOTS), seed=11):
         assert problem.stopping.levels == (0,)
         model = problem.robot.model
-        layout = LAYOUTS[problem.robot.name]["conflict"]
+        layout = get_family("conflict").layout(ROBOTS[problem.robot.name], problem.robot)
         for spec, target in zip(layout, problem.targets, strict=True):
             if spec.far_from is None:
                 continue
@@ -151,11 +157,11 @@ def test_unreachable_targets_lie_beyond_the_reach_bound():
 
 
 def _smallest_singular_value(problem, q):
-    """Singular values of the 6-D Jacobian of the robot's SINGULAR_FRAME (position rows / L)."""
+    """Singular values of the 6-D Jacobian of the robot's tool (position rows / L)."""
     import pinocchio as pin
 
     robot = problem.robot
-    frame = robot.frame_id(SINGULAR_FRAME[robot.name])
+    frame = robot.frame_id(ROBOTS[robot.name].roles.tool)
     J = pin.computeFrameJacobian(
         robot.model, robot.model.createData(), q, frame, pin.LOCAL_WORLD_ALIGNED
     )
@@ -167,7 +173,7 @@ def _smallest_singular_value(problem, q):
 def test_singular_start_is_singular():
     rng = np.random.default_rng(0)
     for problem in generate("singular-start", len(SHIPPED_ROBOTS), seed=0):
-        assert np.array_equal(problem.q0, SINGULAR_Q0_RAD[problem.robot.name])
+        assert np.array_equal(problem.q0, ROBOTS[problem.robot.name].singular_q0_rad)
         random_svs = [
             _smallest_singular_value(problem, random_configuration(problem.robot, rng))
             for _ in range(20)

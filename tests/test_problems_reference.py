@@ -7,12 +7,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bench.runner import solve_one
-from methods.registry import parse_method_spec
-from problems import ReferenceSettings, evaluate, generate, paper_problems
-from problems import reference as reference_module
-from problems.bounds import frame_distance_bound, frame_reach_bound
-from problems.reference import _Energies, reference_for, solve_reference, with_reference
+from ikbench.bench.run.job import Job
+from ikbench.bench.run.solve import solve_one
+from ikbench.methods.framework.registry import parse_method_spec
+from ikbench.problems import ReferenceSettings, evaluate, generate, paper_problems
+from ikbench.problems import reference as reference_module
+from ikbench.problems.bounds import frame_distance_bound, frame_reach_bound
+from ikbench.problems.reference import _Energies, reference_for, solve_reference, with_reference
 
 CHEAP = ReferenceSettings(n_starts=2, max_iter=200)
 
@@ -88,7 +89,7 @@ def test_references_are_cached_and_known_entries_kept(tmp_path, monkeypatch):
 def test_rows_carry_the_per_level_optimality_gap(tmp_path, monkeypatch):
     monkeypatch.setenv("IKBENCH_CACHE", str(tmp_path))
     problem = with_reference(generate("conflict", 1, seed=0)[0], CHEAP)
-    row = solve_one(problem, parse_method_spec("spring_zeta")).row
+    row = solve_one(Job(problem, parse_method_spec("spring_zeta"))).row
     for level in range(problem.n_levels):
         reference = problem.reference_level_energy[level]
         assert row[f"energy_ref_l{level}"] == reference

@@ -9,9 +9,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from problems import ROBOTS, SHIPPED_ROBOTS, URDF_ROBOTS, get_robot
-from problems.layouts import LAYOUTS
-from problems.urdf_robots import example_robot_data_dir, example_robot_urdf
+from ikbench.problems import (
+    FAMILIES,
+    ROBOTS,
+    example_robot_data_dir,
+    example_robot_urdf,
+    get_robot,
+)
+
+URDF_ROBOTS = {name: entry for name, entry in ROBOTS.items() if entry.urdf is not None}
 
 PLAIN_JOINTS = ("JointModelR", "JointModelP")  # revolute (any axis) and prismatic
 
@@ -48,13 +54,13 @@ def test_locked_joints_are_removed():
     assert g1.nq == 17 and not any(k in j for j in g1.joint_names for k in ("hip", "knee", "ankle"))
 
 
-def test_every_shipped_robot_has_a_layout_whose_frames_exist():
-    assert set(SHIPPED_ROBOTS) <= set(ROBOTS)
-    for name in SHIPPED_ROBOTS:
-        robot = get_robot(name)
-        for layout in LAYOUTS[name].values():
-            for spec in layout:
+def test_every_family_lays_out_targets_on_frames_each_robot_has():
+    for family in FAMILIES.values():
+        for name in family.robots:
+            robot = get_robot(name)
+            for spec in family.layout(ROBOTS[name], robot):
                 robot.frame_id(spec.frame)
+            assert len(ROBOTS[name].singular_q0_rad) == robot.nq
 
 
 def test_multi_end_effector_robot_moves_both_hands_independently():

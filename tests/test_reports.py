@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
+import subprocess
+import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from _plugin_sources import MISBEHAVING, write_plugin
 from _report_data import (
     PAPER_METHODS,
     SYNTHETIC_FAMILIES,
@@ -18,14 +22,16 @@ from _report_data import (
     synthetic_results,
 )
 
-from bench.cli import main
-from bench.postures import posture
-from bench.profiles import cost_matrix, performance_profile, performance_ratios
-from bench.report import SECTION_TITLES, load_results, rebuild_report
-from bench.report_blocks import NO_DATA
-from bench.rows import parse_vector
-from bench.summary import SGM_SHIFT_S, shifted_geometric_mean, summary_table
-from problems import paper_problems
+from ikbench.bench.cli import main
+from ikbench.bench.report.blocks import NO_DATA
+from ikbench.bench.report.page import SECTION_TITLES, rebuild_report
+from ikbench.bench.report.paper_sections import posture
+from ikbench.bench.report.profiles import cost_matrix, performance_profile, performance_ratios
+from ikbench.bench.report.summary import SGM_SHIFT_S, shifted_geometric_mean, summary_table
+from ikbench.bench.results import read_results
+from ikbench.methods import parse_method_spec
+from ikbench.methods.framework import registry
+from ikbench.problems import get_robot, paper_problems
 
 PAPER_SECTIONS = ("table2", "alpha", "convergence", "postures")
 
@@ -150,9 +156,9 @@ def test_report_without_run_json_degrades(paper_run, tmp_path):
 
 
 def test_summary_matches_the_rows(paper_run):
-    results = load_results(paper_run / "results.csv")
+    results = read_results(paper_run / "results.csv")
     summary = summary_table(results)
-    assert len(summary) == results.groupby(["family", "robot", "method", "params"]).ngroups
+    assert len(summary) == results.groupby(["family", "robot", "method_label"]).ngroups
     for _, row in summary.iterrows():
         rows = results[results["method_label"] == row["method_label"]]
         assert row["problems"] == rows["problem_id"].nunique()
@@ -191,15 +197,59 @@ def test_performance_profile_counts_failures_as_never_solved():
 
 
 def test_csv_holds_targets_and_the_posture_matches_the_evaluator(paper_run):
-    results = load_results(paper_run / "results.csv")
+    results = read_results(paper_run / "results.csv")
     problems = {p.id: p for p in paper_problems()}
+    joints = get_robot("paper9").model.njoints
     for _, row in results.iterrows():
         problem = problems[row["problem_id"]]
         for i, target in enumerate(problem.targets):
-            np.testing.assert_allclose(parse_vector(row[f"t{i}_target_mm"]), target.position)
+            np.testing.assert_allclose(row[f"t{i}_target_mm"], target.position)
         pose = posture(row)
         assert pose is not None
         errors = np.linalg.norm(pose.frames_mm - pose.targets_mm, axis=1)
         expected = [row[f"t{i}_pos_err_mm"] for i in range(len(problem.targets))]
         np.testing.assert_allclose(errors, expected, rtol=1e-6, atol=1e-6)
-        np.testing.assert_allclose(pose.chain_mm[-1], pose.frames_mm[0], atol=1e-9)  # ee
+        assert len(pose.points_mm) == len(pose.parents) == joints + len(problem.targets)
+        assert pose.parents[0] == -1 and all(0 <= p < joints for p in pose.parents[1:])
+        np.testing.assert_allclose(posture(row, "q0").points_mm[joints], [0, 0, 2000])  # ee
+
+
+@pytest.fixture(scope="module")
+def plugin_run(tmp_path_factory) -> Path:
+    """A paper run with a plugin method's rows (the plugin registered only for the run)."""
+    tmp = tmp_path_factory.mktemp("plugin-run")
+    plugin = write_plugin(tmp, "misbehaving", MISBEHAVING)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(registry, "_registry", dict(registry._registry))
+        patch.setattr(registry, "_origins", dict(registry._origins))
+        methods = ["plugin_fine:gain=2.0", "spring_zeta", "multiplier:alpha=0.4"]
+        args = ["run", "--suite", "paper", "--plugin", str(plugin), "--out", str(tmp / "run")]
+        assert main([*args, *(a for m in methods for a in ("--method", m)), "--quiet"]) == 0
+    return tmp / "run"
+
+
+def test_rows_of_a_method_that_is_not_installed_render_as_in_the_run(plugin_run, tmp_path):
+    """``ikbench report`` in a fresh interpreter that has never heard of the plugin."""
+    command = [sys.executable, "-m", "ikbench.bench.cli", "report", "--out", str(tmp_path)]
+    ran = subprocess.run([*command, str(plugin_run / "results.csv")], capture_output=True)
+    assert ran.returncode == 0, ran.stderr
+    html = (tmp_path / "report.html").read_bytes()
+    assert html == (plugin_run / "report.html").read_bytes()
+    assert b"plugin_fine:gain=2.0" in html
+    assert (tmp_path / "summary.csv").read_bytes() == (plugin_run / "summary.csv").read_bytes()
+
+
+def test_a_registry_change_does_not_change_the_report_of_an_old_csv(
+    plugin_run, monkeypatch, tmp_path
+):
+    """The report reads defaults and variants from the rows, never from today's registry."""
+    for method, key, value in (("multiplier", "alpha", 0.7), ("spring_zeta", "ratio", 0.5)):
+        cls = registry.get_method_class(method)
+        parameters = dict(cls.parameters)
+        parameters[key] = dataclasses.replace(parameters[key], default=value)
+        monkeypatch.setattr(cls, "parameters", parameters)
+    assert parse_method_spec("multiplier").params["alpha"] == 0.7  # the patch took effect
+    rebuild_report(plugin_run / "results.csv", tmp_path)
+    assert (tmp_path / "report.html").read_bytes() == (plugin_run / "report.html").read_bytes()
+    page = parse((tmp_path / "report.html").read_text())
+    assert NO_DATA not in page.sections["table2"]

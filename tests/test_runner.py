@@ -7,10 +7,18 @@ import math
 import numpy as np
 import pytest
 
-from bench.runner import run, solve_one
-from methods import Method, MethodParameterError, Parameter, parse_method_spec, register_method
-from methods.registry import MethodVariant, UnknownMethodError
-from problems import Problem, Result, Status, paper_problems
+from ikbench.bench.run.job import Job
+from ikbench.bench.run.solve import solve_one
+from ikbench.bench.run.sweep import run
+from ikbench.methods import (
+    Method,
+    MethodParameterError,
+    Parameter,
+    parse_method_spec,
+    register_method,
+)
+from ikbench.methods.framework.registry import MethodVariant, UnknownMethodError
+from ikbench.problems import Problem, Result, Status, paper_problems
 
 
 class ClaimsSuccess(Method):
@@ -57,7 +65,7 @@ def test1() -> Problem:
 
 
 def test_a_false_claim_of_convergence_is_not_believed(test1: Problem) -> None:
-    solve = solve_one(test1, parse_method_spec("test_claims_success"))
+    solve = solve_one(Job(test1, parse_method_spec("test_claims_success")))
     assert solve.row["status"] == "unverified"
     assert solve.row["method_status"] == "converged"
     assert solve.row["verified"] is False
@@ -73,17 +81,18 @@ def test_a_raising_method_is_an_error_row_and_the_run_goes_on(test1: Problem) ->
 
 
 def test_wrong_size_and_non_finite_results(test1: Problem) -> None:
-    wrong = solve_one(test1, parse_method_spec("test_wrong_size")).row
+    wrong = solve_one(Job(test1, parse_method_spec("test_wrong_size"))).row
     assert wrong["status"] == "error"
     assert "shape (3,), expected (9,)" in wrong["message"]
-    nan = solve_one(test1, parse_method_spec("test_not_finite")).row
+    nan = solve_one(Job(test1, parse_method_spec("test_not_finite"))).row
     assert nan["status"] == "diverged"
     assert math.isnan(nan["energy_l0"])
 
 
 def test_rows_carry_parameters_units_and_per_target_errors(test1: Problem) -> None:
-    row = solve_one(test1, parse_method_spec("multiplier:alpha=0.3")).row
-    assert row["params"] == "alpha=0.3;delta=problem"
+    row = solve_one(Job(test1, parse_method_spec("multiplier:alpha=0.3"))).row
+    assert (row["param_alpha"], row["param_delta"]) == (0.3, "problem")
+    assert row["non_default_params"] == "alpha"
     assert row["method_label"] == "multiplier:alpha=0.3"
     for column in ("wall_time_s", "t0_pos_err_mm", "t0_rot_err_deg", "t1_pos_err_mm"):
         assert column in row
@@ -95,7 +104,7 @@ def test_rows_carry_parameters_units_and_per_target_errors(test1: Problem) -> No
 
 
 def test_result_carries_the_evaluators_errors(test1: Problem) -> None:
-    solve = solve_one(test1, parse_method_spec("spring_zeta"))
+    solve = solve_one(Job(test1, parse_method_spec("spring_zeta")))
     evaluation = solve.result.evaluation
     assert evaluation is not None and evaluation.converged
     assert evaluation.target_position_error[0] * 1.0 == pytest.approx(solve.row["t0_pos_err_mm"])

@@ -16,8 +16,11 @@ import pandas as pd
 import pytest
 import scaling_methods
 
-from bench.cli import main
-from bench.executors import (
+from ikbench.bench.cli import main
+from ikbench.bench.measure.overhead import format_overhead_table, measure_overhead
+from ikbench.bench.measure.speed import available_variants
+from ikbench.bench.results import results_frame
+from ikbench.bench.run.executors import (
     DaskExecutor,
     ExecutorError,
     ProcessExecutor,
@@ -25,13 +28,11 @@ from bench.executors import (
     local_cluster,
     make_executor,
 )
-from bench.isolation import Job
-from bench.overhead import format_overhead_table, measure_overhead
-from bench.runner import results_frame, run_jobs
-from bench.speed import available_variants
-from bench.store import STORE_NAME, ResultStore, StoreError, read_rows, row_key
-from methods import parse_method_spec
-from problems import Status, build_suite
+from ikbench.bench.run.job import Job, row_key
+from ikbench.bench.run.store import STORE_NAME, ResultStore, StoreError, read_rows
+from ikbench.bench.run.sweep import run_jobs
+from ikbench.methods import parse_method_spec
+from ikbench.problems import Status, build_suite
 
 TIMING = ["wall_time_s", "time_per_iter_s"]
 TESTS_DIR = Path(__file__).parent
@@ -42,11 +43,12 @@ scaling_methods.register()
 
 def paper_jobs(*specs: str) -> list[Job]:
     variants = [parse_method_spec(s) for s in specs]
-    return [("paper", p, v) for p in build_suite("paper") for v in variants]
+    return [Job(p, v, "paper") for p in build_suite("paper") for v in variants]
 
 
 def untimed(frame: pd.DataFrame) -> pd.DataFrame:
-    return frame.drop(columns=TIMING).reset_index(drop=True)
+    """The non-timing columns that hold a value (parameters of absent methods dropped)."""
+    return frame.drop(columns=TIMING).dropna(axis=1, how="all").reset_index(drop=True)
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +64,7 @@ def sample_jobs() -> list[Job]:
 
 @pytest.fixture(scope="module")
 def serial_frame(sample_jobs: list[Job]) -> pd.DataFrame:
-    return results_frame(run_jobs(sample_jobs, quiet=True))
+    return results_frame(s.row for s in run_jobs(sample_jobs, quiet=True))
 
 
 def test_workers_and_dask_give_the_serial_rows(
@@ -70,7 +72,7 @@ def test_workers_and_dask_give_the_serial_rows(
 ) -> None:
     assert dask_address.startswith("tcp://127.0.0.1:")
     for executor in (ProcessExecutor(2), DaskExecutor(dask_address)):
-        frame = results_frame(run_jobs(sample_jobs, quiet=True, executor=executor))
+        frame = results_frame(s.row for s in run_jobs(sample_jobs, quiet=True, executor=executor))
         pd.testing.assert_frame_equal(untimed(frame), untimed(serial_frame))
         assert (frame["wall_time_s"] > 0).all()
         assert len(executor.harness_time_s) == len(sample_jobs)
@@ -80,7 +82,7 @@ def test_a_solve_over_the_time_limit_becomes_a_timeout_row(serial_frame: pd.Data
     jobs = paper_jobs("spring_zeta", "test_hang")[:4]  # test1: sz, hang; test2: sz, hang
     executor = make_executor(time_limit_s=0.5)
     assert isinstance(executor, ProcessExecutor) and executor.workers == 1
-    frame = results_frame(run_jobs(jobs, quiet=True, executor=executor))
+    frame = results_frame(s.row for s in run_jobs(jobs, quiet=True, executor=executor))
     assert list(frame["status"])[1::2] == [Status.TIMEOUT] * 2
     assert frame["message"][1].startswith("time limit of 0.5 s exceeded")
     assert (frame["wall_time_s"][1::2] >= 0.5).all()
@@ -92,7 +94,7 @@ def test_a_crashing_worker_becomes_an_error_row_and_the_run_goes_on(
     serial_frame: pd.DataFrame,
 ) -> None:
     jobs = paper_jobs("spring_zeta", "test_segfault", "test_exit")
-    frame = results_frame(run_jobs(jobs, quiet=True, executor=ProcessExecutor(2)))
+    frame = results_frame(s.row for s in run_jobs(jobs, quiet=True, executor=ProcessExecutor(2)))
     by_method = {m: group for m, group in frame.groupby("method")}
     assert (by_method["test_segfault"]["status"] == Status.ERROR).all()
     assert by_method["test_segfault"]["message"].str.contains("SIGSEGV").all()
@@ -103,7 +105,9 @@ def test_a_crashing_worker_becomes_an_error_row_and_the_run_goes_on(
 
 def test_a_dask_worker_crash_becomes_an_error_row(dask_address: str) -> None:
     jobs = paper_jobs("test_segfault", "spring_zeta")[:4]
-    frame = results_frame(run_jobs(jobs, quiet=True, executor=DaskExecutor(dask_address)))
+    frame = results_frame(
+        s.row for s in run_jobs(jobs, quiet=True, executor=DaskExecutor(dask_address))
+    )
     assert list(frame["status"][0::2]) == [Status.ERROR] * 2
     assert frame["message"][0].startswith("Dask worker died during the solve, also when run alone")
     assert (frame["status"][1::2] == Status.CONVERGED).all()
@@ -112,7 +116,17 @@ def test_a_dask_worker_crash_becomes_an_error_row(dask_address: str) -> None:
 def _cli(*args: str) -> list[str]:
     """``ikbench run`` in a fresh interpreter, with the test methods as a ``--plugin``."""
     plugin = ["--plugin", "scaling_methods"]
-    return [sys.executable, "-m", "bench.cli", "run", "--quiet", "--suite", "paper", *plugin, *args]
+    return [
+        sys.executable,
+        "-m",
+        "ikbench.bench.cli",
+        "run",
+        "--quiet",
+        "--suite",
+        "paper",
+        *plugin,
+        *args,
+    ]
 
 
 def _interrupt_after(command: list[str], rows: int, sig: int, out: Path) -> int:

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from _factories import two_level_problem
 
-from methods import DampedSpringStep, Spring
-from problems import TaskStack
+from ikbench.methods import Spring
+from ikbench.methods.framework.damped_step import DampedSpringStep
+from ikbench.problems import TaskStack
 
 
 @pytest.mark.parametrize("seed", range(8))
@@ -18,7 +19,7 @@ def test_energy_decrease_of_eq25_holds_on_spring_steps(seed: int) -> None:
     of V (Eq. 20) that matches the prediction to first order once steps are small."""
     problem = two_level_problem(seed, q0_scale=0.4)
     stack = TaskStack(problem)
-    step = DampedSpringStep(stack.n_rows, problem.robot.nq, problem.damping)
+    step = DampedSpringStep(stack, problem.damping)
     K = stack.spring
     q = np.array(problem.q0)
     stack.update(q)

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from _factories import two_level_problem
 
-from bench.runner import solve_one
-from methods import SpringZeta, next_zeta, parse_method_spec
-from methods.spring_zeta import initial_zeta, level_scales
-from problems import build_suite, paper_problems
+from ikbench.bench.run.job import Job
+from ikbench.bench.run.solve import solve_one
+from ikbench.methods import SpringZeta, next_zeta, parse_method_spec
+from ikbench.methods.spring_zeta import initial_zeta, level_scales
+from ikbench.problems import build_suite, paper_problems
 
 
 def schedule(energies: list[float], zeta0: float = 1.0, decrement: float = 0.25) -> list[float]:
@@ -58,9 +59,10 @@ def test_sequential_scaling_keeps_level_1_on_three_level_problems() -> None:
     uniform reading of Eq. 33 cannot (it fades levels 1 and 2 together)."""
     problems = [p for p in build_suite("multilevel", 10, 3) if p.robot.name.startswith("paper9")]
     assert problems and all(p.n_levels == 3 for p in problems)
-    sequential = [solve_one(p, parse_method_spec("spring_zeta")).row for p in problems]
+    sequential = [solve_one(Job(p, parse_method_spec("spring_zeta"))).row for p in problems]
     uniform = [
-        solve_one(p, parse_method_spec("spring_zeta:level_scaling=uniform")).row for p in problems
+        solve_one(Job(p, parse_method_spec("spring_zeta:level_scaling=uniform"))).row
+        for p in problems
     ]
     assert all(row["status"] == "converged" for row in sequential)
     assert sum(row["status"] == "converged" for row in uniform) < len(problems)

@@ -14,9 +14,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from bench.benchmarking import SPEED_GOALS, solve_extra_info, timed_solve
-from bench.speed import SPEED_PROBLEM_ID, SpeedFigure, floor_time_per_iteration
-from problems import Problem, Status, TaskStack, paper_problems
+from ikbench.bench.measure.benchmarks import SPEED_GOALS, solve_extra_info, timed_solve
+from ikbench.bench.measure.speed import SPEED_PROBLEM_ID, SpeedFigure, floor_time_per_iteration
+from ikbench.problems import Problem, Status, TaskStack, paper_problems
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

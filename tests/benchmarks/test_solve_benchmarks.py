@@ -12,8 +12,8 @@ import json
 
 import pytest
 
-from bench.benchmarking import solve_extra_info, timed_solve
-from problems import Problem, Status
+from ikbench.bench.measure.benchmarks import solve_extra_info, timed_solve
+from ikbench.problems import Problem, Status
 
 
 def test_solve(benchmark, ikbench_case, ikbench_variant, ikbench_timing, ikbench_rounds) -> None:

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from methods import iterate
-from problems import Problem, Result, TaskStack
+from ikbench.methods import iterate
+from ikbench.problems import Problem, Result, TaskStack
 
 
 class JacobianTranspose:
@@ -51,7 +51,7 @@ class JacobianTranspose:
         direction = np.empty(problem.robot.nq)
         image = np.empty(stack.n_rows)
 
-        def step(stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
+        def step(q: np.ndarray, stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
             np.multiply(spring, stack.e, out=weighted_error)
             np.dot(stack.J.T, weighted_error, out=direction)
             np.dot(stack.J, direction, out=image)

@@ -1,0 +1,43 @@
+"""Options several ``ikbench`` commands share."""
+
+from __future__ import annotations
+
+import argparse
+
+from ikbench.methods import load_plugins
+from ikbench.methods.framework.plugins import ENTRY_POINT_GROUP, ENV_VAR
+
+
+def add_plugin_argument(parser: argparse.ArgumentParser) -> None:
+    """The repeatable ``--plugin MODULE`` option of a command that runs or lists methods."""
+    parser.add_argument(
+        "--plugin",
+        action="append",
+        default=None,
+        metavar="MODULE",
+        help=(
+            "load methods from a plugin module: an importable name or a path to a .py file "
+            f"(repeatable; also {ENV_VAR}, and entry points in the group {ENTRY_POINT_GROUP})"
+        ),
+    )
+
+
+def load_cli_plugins(args: argparse.Namespace) -> list[str]:
+    """Load entry points, ``IKBENCH_PLUGINS`` and ``--plugin`` for commands that take it."""
+    if not hasattr(args, "plugin"):
+        return []
+    return load_plugins(args.plugin or ())
+
+
+def add_selection_arguments(parser: argparse.ArgumentParser, suites_help: str) -> None:
+    """``--suite``, ``--method``, ``--count`` and ``--seed``: which jobs a command runs."""
+    parser.add_argument("--suite", action="append", default=None, help=suites_help)
+    parser.add_argument(
+        "--method",
+        action="append",
+        default=None,
+        metavar="SPEC",
+        help="method variant 'name' or 'name:key=value,...' (repeatable); default: per suite",
+    )
+    parser.add_argument("--count", type=int, default=None, help="problems per generated suite")
+    parser.add_argument("--seed", type=int, default=None, help="seed of generated suites")

@@ -1,0 +1,194 @@
+"""``ikbench run``: methods on problem suites and files -> results.csv, run.json, the report.
+
+``--problems FILE`` (repeatable) runs the problems of a file, validated as a whole before
+anything runs; ``--no-reference`` skips the SciPy reference solutions (the
+``energy_ref_l{L}`` / ``energy_gap_l{L}`` columns then stay empty where the optimum is not
+known by construction).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import traceback
+from pathlib import Path
+
+import pandas as pd
+
+from ikbench.bench.cli.options import add_plugin_argument, add_selection_arguments
+from ikbench.bench.report.page import rebuild_report
+from ikbench.bench.report.paper_tables import (
+    alpha_sweep,
+    format_iterations,
+    format_table2,
+    methods_on_paper_tests,
+    table2,
+)
+from ikbench.bench.results import read_results, write_results
+from ikbench.bench.run.job import Job
+from ikbench.bench.run.metadata import run_metadata, write_metadata
+from ikbench.bench.run.plan import (
+    missing_references,
+    plan_jobs,
+    planned_problems,
+    with_references,
+)
+from ikbench.bench.run.solve import Solve
+from ikbench.bench.run.sweep import SweepOptions, run_sweep
+from ikbench.problems import DEFAULT_SUITES
+from ikbench.problems.reference import cache_dir
+
+DEFAULT_OUT = Path("reports/latest")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """The ``run`` subcommand."""
+    parser = sub.add_parser("run", help="run methods on problem suites and write results.csv")
+    add_selection_arguments(
+        parser, f"suite to run (repeatable); default: {', '.join(DEFAULT_SUITES)}"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=DEFAULT_OUT, help=f"output directory (default: {DEFAULT_OUT})"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar, no tables")
+    parser.add_argument(
+        "--workers", type=int, default=None, metavar="N", help="run solves in N local processes"
+    )
+    parser.add_argument(
+        "--dask",
+        default=None,
+        metavar="ADDRESS",
+        help="run solves on the Dask scheduler at ADDRESS ('local': a LocalCluster on "
+        "127.0.0.1 with --workers workers, default 2)",
+    )
+    parser.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="complete the run in DIR (its results.jsonl), skipping finished solves; "
+        "writes into DIR",
+    )
+    parser.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="per-solve wall-time limit; a solve over it is recorded as 'timeout' (runs "
+        "solves in worker processes)",
+    )
+    add_plugin_argument(parser)
+    parser.add_argument(
+        "--no-report", action="store_true", help="do not write summary.csv and report.html"
+    )
+    parser.add_argument(
+        "--problems",
+        action="append",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="problem file (YAML/JSON, docs/problems.md) to run (repeatable); "
+        "without --suite only the files run",
+    )
+    parser.add_argument(
+        "--no-reference",
+        action="store_true",
+        help="skip the SciPy reference solutions (optimality gap columns stay empty)",
+    )
+    parser.set_defaults(handler=main)
+
+
+def jobs_of(args: argparse.Namespace) -> list[Job]:
+    """The jobs ``args`` name: problems of the files and suites, with references unless
+    ``--no-reference``, times the ``--method`` variants (default: each suite's)."""
+    files = getattr(args, "problems", None) or ()
+    planned = planned_problems(args.suite, files, args.count, args.seed)
+    if not getattr(args, "no_reference", True):
+        missing = missing_references(planned)
+        if missing and not getattr(args, "quiet", False):
+            print(f"references: {missing} problems (cached under {cache_dir()})", file=sys.stderr)
+        planned = with_references(planned)
+    return plan_jobs(planned, args.method)
+
+
+def sweep_options(args: argparse.Namespace) -> SweepOptions:
+    """SweepOptions from the arguments (``--resume DIR`` sets the output)."""
+    if args.resume is not None:
+        args.out = args.resume
+    return SweepOptions(
+        out_dir=args.out,
+        workers=args.workers,
+        dask=args.dask,
+        time_limit_s=args.time_limit,
+        resume=args.resume is not None,
+        quiet=args.quiet,
+        plugins=tuple(args.plugin or ()),
+    )
+
+
+def print_paper_tables(results: pd.DataFrame) -> None:
+    """Table 2 side by side with the paper, the alpha sweep, and the singular test."""
+    print("\nTable 2: iterations to convergence (paper vs ours; n/c = not converged in the cap)")
+    print(format_table2(table2(results)))
+    print("\nAll methods on Tests 1-4: iterations to convergence (n/c = not converged in the cap)")
+    methods = methods_on_paper_tests(results)
+    shown = methods.drop(columns="median wall time [ms]").map(format_iterations)
+    shown["median wall time [ms]"] = methods["median wall time [ms]"].map("{:.3f}".format)
+    print(shown.to_string())
+    print("\nMultiplier method, iterations vs alpha (n/c = not converged within the cap)")
+    print(alpha_sweep(results).map(format_iterations).to_string())
+    singular = results[results["problem_id"] == "paper/singular"]
+    if not singular.empty:
+        print("\nSingular test (Eq. 42-43): final V1 vs the true minimum V1* (mm^2)")
+        shown = singular[["method_label", "iterations", "energy_l0", "energy_ref_l0"]].copy()
+        shown["V1/V1*"] = shown["energy_l0"] / shown["energy_ref_l0"]
+        shown = shown.rename(columns={"energy_l0": "V1", "energy_ref_l0": "V1*"})
+        print(shown.to_string(index=False))
+
+
+def write_run_report(args: argparse.Namespace) -> None:
+    """summary.csv and report.html from the run's results.csv, unless ``--no-report``.
+
+    The report is built from the CSV just written (as ``ikbench report`` would), so both
+    give the same page. A failure here never loses the run: results.csv is kept, and the
+    message says how to rebuild the report from it.
+    """
+    if args.no_report:
+        return
+    out = Path(args.out)
+    try:
+        summary, html = rebuild_report(out / "results.csv", out, max(1, args.workers or 1))
+    except Exception:
+        traceback.print_exc()
+        print(
+            f"ikbench: error: the report failed; results.csv is kept, rebuild with "
+            f"'ikbench report {out / 'results.csv'}'",
+            file=sys.stderr,
+        )
+        return
+    if not args.quiet:
+        print(f"wrote {summary} and {html}")
+
+
+def write_outputs(
+    args: argparse.Namespace, solves: list[Solve], suites: list[str], execution: dict
+) -> None:
+    """results.csv, run.json, the terminal tables, then summary.csv and report.html."""
+    path = write_results([s.row for s in solves], args.out)
+    meta = run_metadata(suites=suites, seed=args.seed, count=args.count, **execution)
+    write_metadata(args.out, meta)
+    if not args.quiet:
+        print(f"wrote {path} ({len(solves)} solves)")
+        if "paper" in suites:
+            print_paper_tables(read_results(path))
+    write_run_report(args)
+
+
+def main(args: argparse.Namespace) -> int:
+    jobs = jobs_of(args)
+    solves, execution = run_sweep(jobs, sweep_options(args))
+    if "timing_warning" in execution:
+        print(f"ikbench: warning: {execution['timing_warning']}", file=sys.stderr)
+    suites = list(dict.fromkeys(job.suite for job in jobs))
+    write_outputs(args, solves, suites, execution)
+    return 0

@@ -1,0 +1,93 @@
+"""Harness overhead: what the harness adds to a method's own measured time per solve.
+
+For each solve, the harness time runs from handing the job to the executor to having its
+row appended to the store: method construction, the solve, the common evaluator, the row,
+pickling and the pipe (worker processes), and the store append. The method's own time is the
+row's ``wall_time_s`` (perf_counter around ``solve`` alone). The overhead is
+``sum(harness) / sum(method) - 1`` over the solves; the median of the per-solve ratios is
+given too, since many quick solves weigh little in the sum.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ikbench.bench.run.executors import Executor
+from ikbench.bench.run.job import Job
+from ikbench.bench.run.store import ResultStore
+
+
+@dataclass(frozen=True)
+class OverheadFigure:
+    """Harness overhead of one executor on one set of jobs.
+
+    Attributes:
+        executor: Executor name.
+        workers: Worker count.
+        solves: Number of solves.
+        method_s: Sum of the methods' own wall times, s.
+        harness_s: Sum of the per-solve harness times, s.
+        elapsed_s: Wall time of the whole run, s.
+        median_ratio: Median over solves of harness time / method time.
+    """
+
+    executor: str
+    workers: int
+    solves: int
+    method_s: float
+    harness_s: float
+    elapsed_s: float
+    median_ratio: float
+
+    @property
+    def overhead(self) -> float:
+        """Harness time / method time - 1, summed over the solves."""
+        return self.harness_s / self.method_s - 1.0
+
+
+def measure_overhead(jobs: Sequence[Job], executor: Executor) -> OverheadFigure:
+    """Run ``jobs`` on ``executor`` with a throw-away store; the harness overhead."""
+    harness: dict[int, float] = {}
+    method: dict[int, float] = {}
+    with tempfile.TemporaryDirectory() as tmp, ResultStore(Path(tmp)) as store:
+        start = time.perf_counter()
+        for index, solve in executor.solves(jobs):
+            before = time.perf_counter()
+            store.append(solve.row)
+            harness[index] = executor.harness_time_s[index] + time.perf_counter() - before
+            method[index] = float(solve.row["wall_time_s"])
+        elapsed = time.perf_counter() - start
+    h, m = np.array(list(harness.values())), np.array([method[i] for i in harness])
+    return OverheadFigure(
+        executor.name,
+        executor.workers,
+        len(h),
+        float(m.sum()),
+        float(h.sum()),
+        elapsed,
+        float(np.median(h / m)),
+    )
+
+
+def format_overhead_table(figures: Sequence[OverheadFigure]) -> str:
+    """One line per executor: solves, method and harness seconds, overhead in percent."""
+    frame = pd.DataFrame(
+        {
+            "executor": [f.executor for f in figures],
+            "workers": [f.workers for f in figures],
+            "solves": [f.solves for f in figures],
+            "method_s": [f.method_s for f in figures],
+            "harness_s": [f.harness_s for f in figures],
+            "elapsed_s": [f.elapsed_s for f in figures],
+            "overhead_%": [100 * f.overhead for f in figures],
+            "median_solve_overhead_%": [100 * (f.median_ratio - 1) for f in figures],
+        }
+    )
+    return frame.to_string(index=False, float_format=lambda v: f"{v:.3f}")

@@ -1,0 +1,166 @@
+"""Time per iteration of a method against the floor set by Pinocchio itself.
+
+The floor is what any method must pay per iteration on a problem: forward kinematics and
+joint Jacobians (``computeJointJacobians``), then the placement and the world-aligned
+Jacobian of every target frame, for the same robot and q, in the same process.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+import pinocchio as pin
+
+from ikbench.bench.run.job import Job
+from ikbench.bench.run.solve import solve_one
+from ikbench.methods import MethodVariant, UnknownMethodError, parse_method_spec
+from ikbench.problems import SUITES, Problem, build_suite, paper_problems
+
+SPEED_PROBLEM_ID = "paper/singular"  # runs the full 1000 iterations: setup is amortized
+
+
+@dataclass(frozen=True)
+class SpeedFigure:
+    """Per-iteration timing of one method on one problem (best of the repeats)."""
+
+    method: str
+    problem_id: str
+    iterations: int
+    time_per_iter_s: float
+    floor_per_iter_s: float
+
+    @property
+    def ratio(self) -> float:
+        """Time per iteration / floor."""
+        return self.time_per_iter_s / self.floor_per_iter_s
+
+
+def floor_time_per_iteration(problem: Problem, q: np.ndarray, repeat: int = 2000) -> float:
+    """Seconds for one Pinocchio FK + joint Jacobians + every target's frame Jacobian at q."""
+    model = problem.robot.model
+    data = model.createData()
+    frame_ids = [problem.robot.frame_id(t.frame) for t in problem.targets]
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    q = np.asarray(q, dtype=float)
+    best = np.inf
+    for _ in range(5):
+        start = time.perf_counter()
+        for _ in range(repeat):
+            pin.computeJointJacobians(model, data, q)
+            for fid in frame_ids:
+                pin.updateFramePlacement(model, data, fid)
+                pin.getFrameJacobian(model, data, fid, lwa)
+        best = min(best, (time.perf_counter() - start) / repeat)
+    return best
+
+
+def method_time_per_iteration(
+    problem: Problem, variant: MethodVariant, repeat: int = 5
+) -> tuple[float, int, np.ndarray]:
+    """Best solve time / evaluated iterates, the iteration count and the final q."""
+    best, iterations, q = np.inf, 0, problem.q0
+    for _ in range(repeat):
+        method = variant.create()
+        start = time.perf_counter()
+        result = method.solve(problem)
+        elapsed = time.perf_counter() - start
+        iterations, q = result.iterations, result.q
+        best = min(best, elapsed / (result.iterations + 1))
+    return best, iterations, q
+
+
+def measure_speed(
+    variants: Sequence[MethodVariant], problem: Problem | None = None, repeat: int = 5
+) -> list[SpeedFigure]:
+    """Per-iteration time of each variant and the floor, on the same problem and q."""
+    problem = problem or next(p for p in paper_problems() if p.id == SPEED_PROBLEM_ID)
+    figures = []
+    for variant in variants:
+        per_iter, iterations, q = method_time_per_iteration(problem, variant, repeat)
+        floor = floor_time_per_iteration(problem, q)
+        figures.append(SpeedFigure(variant.label, problem.id, iterations, per_iter, floor))
+    return figures
+
+
+def format_speed_table(figures: Sequence[SpeedFigure]) -> str:
+    """One line per method: time per iteration, floor and their ratio."""
+    frame = pd.DataFrame(
+        {
+            "method": [f.method for f in figures],
+            "problem": [f.problem_id for f in figures],
+            "iterations": [f.iterations for f in figures],
+            "time_per_iter_us": [f.time_per_iter_s * 1e6 for f in figures],
+            "floor_per_iter_us": [f.floor_per_iter_s * 1e6 for f in figures],
+            "ratio": [f.ratio for f in figures],
+        }
+    )
+    return frame.to_string(index=False, float_format=lambda v: f"{v:.2f}")
+
+
+# spring_zeta and mink (daqp) against the floor, and their solve times.
+SPRING_ZETA_SPEC = "spring_zeta"
+MINK_SPEC = "mink:solver=daqp"
+RATIO_SUITES: tuple[str, ...] = ("paper", "reachable")
+
+
+def available_variants(specs: Sequence[str]) -> tuple[list[MethodVariant], list[str]]:
+    """The variants of the specs whose method is registered, and a note for each missing one."""
+    variants, missing = [], []
+    for spec in specs:
+        try:
+            variants.append(parse_method_spec(spec))
+        except UnknownMethodError:
+            missing.append(f"{spec}: method not registered; skipped")
+    return variants, missing
+
+
+def median_solve_time(
+    problems: Sequence[Problem], variant: MethodVariant, repeat: int = 3
+) -> float:
+    """Median over problems of the best of ``repeat`` wall times of ``solve`` alone, s."""
+    best = [
+        min(solve_one(Job(p, variant)).row["wall_time_s"] for _ in range(repeat)) for p in problems
+    ]
+    return float(np.median(best))
+
+
+def solve_time_ratios(
+    numerator: MethodVariant, denominator: MethodVariant, suites: Sequence[str], repeat: int = 3
+) -> str:
+    """One line per suite: the median solve times (ms) of both variants and their ratio."""
+    records = []
+    for suite in suites:
+        problems = build_suite(suite)
+        top, bottom = (median_solve_time(problems, v, repeat) for v in (numerator, denominator))
+        records.append(
+            {
+                "suite": suite,
+                "problems": len(problems),
+                "ratio": f"{numerator.label} / {denominator.label}",
+                "numerator_median_ms": top * 1e3,
+                "denominator_median_ms": bottom * 1e3,
+                "value": top / bottom,
+            }
+        )
+    return pd.DataFrame(records).to_string(index=False, float_format=lambda v: f"{v:.3f}")
+
+
+def speed_report(repeat: int = 5) -> str:
+    """spring_zeta and mink (daqp) per iteration vs the floor, and mink / spring_zeta medians.
+
+    A method or suite that is not registered is skipped with a note.
+    """
+    variants, notes = available_variants([SPRING_ZETA_SPEC, MINK_SPEC])
+    parts = [format_speed_table(measure_speed(variants, repeat=repeat))]
+    suites = [suite for suite in RATIO_SUITES if suite in SUITES]
+    notes += [
+        f"suite {suite!r} not registered; skipped" for suite in RATIO_SUITES if suite not in SUITES
+    ]
+    if len(variants) == 2 and suites:
+        parts += ["\nMedian solve time ratios (best of 3 per problem)"]
+        parts += [solve_time_ratios(variants[1], variants[0], suites, repeat=min(repeat, 3))]
+    return "\n".join([*parts, *notes])

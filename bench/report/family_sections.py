@@ -1,0 +1,219 @@
+"""Report sections over every family: summaries, profiles, tolerance curves, priority gap.
+
+Levels are numbered from 0 (the highest priority); the paper's V2 is the energy of level 1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ikbench.bench.report import plots
+from ikbench.bench.report.blocks import Section, SectionSpec, figure_block, note_block, table_block
+from ikbench.bench.report.profiles import (
+    PROFILE_METRICS,
+    cost_matrix,
+    performance_profile,
+    performance_ratios,
+    tau_grid,
+)
+from ikbench.bench.report.summary import SGM_SHIFT_S, summary_table
+
+CONFLICT_FAMILY = "conflict"
+GAP_LEVEL = 1  # the second priority level (the paper's V2)
+
+
+def _labels(rows: pd.DataFrame) -> list[str]:
+    return list(dict.fromkeys(rows["method_label"].astype(str)))
+
+
+def _summary_display(summary: pd.DataFrame) -> pd.DataFrame:
+    """summary.csv rows with readable column names, times in ms, success in %."""
+    ms = 1e3
+    shown = pd.DataFrame(
+        {
+            "robot": summary["robot"],
+            "method": summary["method_label"],
+            "problems": summary["problems"],
+            "success [%]": 100.0 * summary["success_rate"],
+            "iterations median [–]": summary["iterations_median"],
+            "iterations p90 [–]": summary["iterations_p90"],
+            "iterations max [–]": summary["iterations_max"],
+            "wall time median [ms]": ms * summary["wall_time_median_s"],
+            f"wall time SGM [ms] (shift {ms * SGM_SHIFT_S:g} ms)": ms * summary["wall_time_sgm_s"],
+            "SGM / best [–]": summary["wall_time_sgm_ratio_to_best"],
+        }
+    )
+    for column in summary.columns:
+        for kind, unit in (("pos_err_mm", "mm"), ("rot_err_deg", "deg"), ("energy_gap", "")):
+            if column.startswith(f"{kind}_l") and column.endswith("_median"):
+                level = column[len(kind) + 2 : -len("_median")]
+                name = {
+                    "pos_err_mm": "position error",
+                    "rot_err_deg": "orientation error",
+                    "energy_gap": "energy gap",
+                }[kind]
+                shown[f"{name} l{level} median [{unit or 'energy unit'}]"] = summary[column]
+    return shown
+
+
+def _summary(section: Section, results: pd.DataFrame) -> Section:
+    """One summary table per family (the content of summary.csv)."""
+    summary = summary_table(results)
+    if summary.empty:
+        return section.nodata("the CSV has no rows")
+    for family, rows in summary.groupby("family", sort=False):
+        caption = (
+            f"Family {family}: per method × robot, success rate [%], iterations [–], wall time "
+            f"[ms], median final errors per level (max over the level's targets) [mm, deg]"
+        )
+        section.blocks.append(
+            table_block(_summary_display(rows), caption, heading=f"Family: {family}")
+        )
+    return section
+
+
+def _profiles(section: Section, results: pd.DataFrame) -> Section:
+    """Dolan–Moré performance profiles of wall time and iterations, per family."""
+    for family, rows in results.groupby("family", sort=False):
+        labels = _labels(rows)
+        if len(labels) < 2:
+            section.blocks.append(
+                note_block(f"Family {family}: one method only; no profile.", f"Family: {family}")
+            )
+            continue
+        curves, n_problems = {}, 0
+        for metric, title in PROFILE_METRICS.items():
+            ratios = performance_ratios(cost_matrix(rows, metric))
+            n_problems = len(ratios)
+            if n_problems:
+                curves[title] = performance_profile(ratios, tau_grid(ratios))
+        if not curves:
+            section.blocks.append(
+                note_block(f"Family {family}: no problem was run by every method.")
+            )
+            continue
+        colors = plots.method_colors(results)
+        caption = (
+            f"Family {family}: fraction of its {n_problems} problems [–] solved within τ × the "
+            "best method's wall time [s] (left) and iterations [–] (right), τ [–] log scale"
+        )
+        fig = plots.profiles(curves, colors, n_problems)
+        section.blocks.append(figure_block(fig, caption, heading=f"Family: {family}"))
+    if not section.blocks:
+        return section.nodata("the CSV has no rows")
+    return section
+
+
+def _tolerance(section: Section, results: pd.DataFrame) -> Section:
+    """Success rate against position and orientation tolerance of the highest level."""
+    if "pos_err_mm_l0" not in results:
+        return section.nodata("the CSV has no level-0 error columns")
+    for family, rows in results.groupby("family", sort=False):
+        labels = _labels(rows)
+        by_label = {label: rows[rows["method_label"] == label] for label in labels}
+        errors = {
+            "level-0 position error tolerance τ [mm]": {
+                label: g["pos_err_mm_l0"].to_numpy(dtype=float) for label, g in by_label.items()
+            }
+        }
+        if (rows["rot_err_deg_l0"].fillna(0.0) > 0).any():
+            errors["level-0 orientation error tolerance τ [deg]"] = {
+                label: g["rot_err_deg_l0"].to_numpy(dtype=float) for label, g in by_label.items()
+            }
+        fig = plots.tolerance_curves(errors, plots.method_colors(results))
+        caption = (
+            f"Family {family}: fraction of solves [–] whose level-0 position error [mm] "
+            "(and orientation error [deg], right) is within the tolerance τ, log scale"
+        )
+        section.blocks.append(figure_block(fig, caption, heading=f"Family: {family}"))
+    if not section.blocks:
+        return section.nodata("the CSV has no rows")
+    return section
+
+
+def _gap_table(rows: pd.DataFrame, gap: str, ref: str) -> pd.DataFrame:
+    records = []
+    for (robot, label), group in rows.groupby(["robot", "method_label"], sort=False):
+        values = group[gap].to_numpy(dtype=float)
+        relative = values / group[ref].to_numpy(dtype=float)
+        records.append(
+            {
+                "robot": robot,
+                "method": label,
+                "verified solves with V2*": len(values),
+                "median V2 − V2* [energy unit]": float(np.median(values)),
+                "p90 V2 − V2* [energy unit]": float(np.quantile(values, 0.9)),
+                "max V2 − V2* [energy unit]": float(np.max(values)),
+                "median (V2 − V2*)/V2* [–]": float(np.nanmedian(relative)),
+            }
+        )
+    return pd.DataFrame(records)
+
+
+def _gap(section: Section, results: pd.DataFrame) -> Section:
+    """Priority: the level-1 energy above its reference optimum on ``conflict`` problems."""
+    gap, ref = f"energy_gap_l{GAP_LEVEL}", f"energy_ref_l{GAP_LEVEL}"
+    rows = results[results["family"] == CONFLICT_FAMILY]
+    if rows.empty:
+        return section.nodata(f"no '{CONFLICT_FAMILY}' rows in the CSV")
+    if gap not in rows or rows[gap].isna().all():
+        return section.nodata(f"the '{CONFLICT_FAMILY}' rows carry no level-1 reference energy")
+    rows = rows[rows["verified"] & rows[gap].notna()]
+    if rows.empty:
+        return section.nodata("no verified conflict solve has a level-1 reference energy")
+    lengths = rows.groupby("robot")["length_unit"].first()
+    units = {robot: f"lengths in {unit}" for robot, unit in lengths.items()}
+    gaps = {
+        robot: {
+            label: g[gap].to_numpy(dtype=float)
+            for label, g in group.groupby("method_label", sort=False)
+        }
+        for robot, group in rows.groupby("robot", sort=False)
+    }
+    section.blocks.append(
+        figure_block(
+            plots.gap_boxes(gaps, units),
+            "Level-1 energy gap V2 − V2* [energy unit of the problem] per method and robot, "
+            "verified conflict solves (symlog scale; 0 = the reference optimum)",
+        )
+    )
+    section.blocks.append(
+        table_block(
+            _gap_table(rows, gap, ref),
+            "Level-1 energy gap V2 − V2* per robot and method [energy unit of the problem], "
+            "and the median relative gap [–]",
+        )
+    )
+    return section
+
+
+SUMMARY = SectionSpec(
+    "summary",
+    "Per-family summary",
+    _summary,
+    "Success = verified by the common evaluator. Iterations and times are over all solves, "
+    "failures included at their measured values; SGM = shifted geometric mean of wall time.",
+)
+PROFILES = SectionSpec(
+    "profiles",
+    "Performance profiles (Dolan–Moré)",
+    _profiles,
+    "Fraction of problems a method solves (verified) within τ times the best method's cost on "
+    "that problem; a failure never counts. Higher and further left is better.",
+)
+TOLERANCE = SectionSpec(
+    "tolerance",
+    "Success rate vs tolerance",
+    _tolerance,
+    "From the final errors in the CSV: a solve counts at tolerance τ when every target of "
+    "level 0 (the highest priority) is within τ (NaN errors never count).",
+)
+GAP = SectionSpec(
+    "priority-gap",
+    "Priority: level-1 optimality gap on conflict problems",
+    _gap,
+    "On conflict problems the levels cannot all be met; a prioritized solver should meet "
+    "level 0 and then bring level 1 (the paper's V2) down to its constrained optimum V2*. "
+    "Gap = V2 − V2* from the CSV; verified solves only.",
+)

@@ -1,0 +1,146 @@
+"""The paper's Table 2 (iterations to V1 < 0.1), published numbers beside ours, and the
+multiplier's alpha sweep, from typed result rows (:func:`ikbench.bench.results.read_results`).
+
+A variant is chosen by its parameter columns and ``non_default_params`` (written by the
+run), never by today's method registry, so an old results file renders as it did."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from ikbench.bench.results import PARAM_PREFIX
+
+PAPER_TESTS = ("test1", "test2", "test3", "test4")
+TABLE2_ALPHAS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
+
+# Table 2 of Sekiguchi & Takesue (2020), decoded from the seed text. The per-test values for
+# alpha = 0.7 are lost in the text extraction (each row has one number fewer than the
+# header; the column sums match the printed averages for alpha = 0.2 ... 0.6 in order), so
+# only their average, 83.5, is known.
+PUBLISHED_PROPOSED = {"test1": 31, "test2": 21, "test3": 15, "test4": 15, "average": 20.5}
+PUBLISHED_MULTIPLIER: dict[float, dict[str, float]] = {
+    0.2: {"test1": 64, "test2": 41, "test3": 58, "test4": 63, "average": 56.5},
+    0.3: {"test1": 40, "test2": 58, "test3": 39, "test4": 45, "average": 45.5},
+    0.4: {"test1": 29, "test2": 66, "test3": 32, "test4": 34, "average": 40.25},
+    0.5: {"test1": 26, "test2": 77, "test3": 35, "test4": 28, "average": 41.5},
+    0.6: {"test1": 28, "test2": 90, "test3": 72, "test4": 35, "average": 56.25},
+    0.7: {
+        "test1": math.nan,
+        "test2": math.nan,
+        "test3": math.nan,
+        "test4": math.nan,
+        "average": 83.5,
+    },
+}
+ROW_NAMES = (*PAPER_TESTS, "average")
+
+
+def paper_rows(results: pd.DataFrame) -> pd.DataFrame:
+    """Rows of the four paper tests, with a ``test`` column."""
+    rows = results[results["problem_id"].isin([f"paper/{t}" for t in PAPER_TESTS])].copy()
+    rows["test"] = rows["problem_id"].str.split("/").str[1]
+    return rows
+
+
+def _iterations_by_test(rows: pd.DataFrame) -> dict[str, float]:
+    """Iterations per test; NaN where the solve did not converge (or is missing)."""
+    out: dict[str, float] = {}
+    for test in PAPER_TESTS:
+        match = rows[rows["test"] == test]
+        if match.empty or match.iloc[0]["status"] != "converged":
+            out[test] = math.nan
+        else:
+            out[test] = float(match.iloc[0]["iterations"])
+    values = [out[t] for t in PAPER_TESTS]
+    out["average"] = float(np.mean(values)) if not any(math.isnan(v) for v in values) else math.nan
+    return out
+
+
+def select_variant(rows: pd.DataFrame, method: str, **params: float) -> pd.DataFrame:
+    """Rows of ``method`` whose parameters are the defaults except ``params`` (numbers)."""
+    chosen = rows[rows["method"] == method]
+    keep = chosen["non_default_params"].map(lambda names: set(names) <= set(params))
+    for key, value in params.items():
+        values = chosen.get(PARAM_PREFIX + key, pd.Series(None, index=chosen.index))
+        keep &= values.map(lambda v, value=value: v is not None and math.isclose(float(v), value))
+    return chosen[keep.astype(bool)]
+
+
+def table2(results: pd.DataFrame, alphas: tuple[float, ...] = TABLE2_ALPHAS) -> pd.DataFrame:
+    """Table 2 with a (method, source) column index: source is ``paper``, ``ours``, ``diff``.
+
+    ``ours`` is NaN where our solve did not converge within the cap; ``diff`` = ours - paper.
+    """
+    rows = paper_rows(results)
+    columns: dict[tuple[str, str], dict[str, float]] = {}
+
+    def add(label: str, published: dict[str, float], ours: dict[str, float]) -> None:
+        columns[(label, "paper")] = published
+        columns[(label, "ours")] = ours
+        columns[(label, "diff")] = {k: ours[k] - published[k] for k in ROW_NAMES}
+
+    add("proposed", PUBLISHED_PROPOSED, _iterations_by_test(select_variant(rows, "spring_zeta")))
+    for alpha in alphas:
+        published = PUBLISHED_MULTIPLIER.get(alpha, dict.fromkeys(ROW_NAMES, math.nan))
+        ours = _iterations_by_test(select_variant(rows, "multiplier", alpha=alpha))
+        add(f"alpha={alpha:g}", published, ours)
+    frame = pd.DataFrame(columns, index=list(ROW_NAMES))
+    frame.columns = pd.MultiIndex.from_tuples(frame.columns, names=["method", "source"])
+    return frame
+
+
+def alpha_sweep(results: pd.DataFrame) -> pd.DataFrame:
+    """Multiplier iterations per test for every alpha present (the robustness claim)."""
+    rows = paper_rows(results)
+    multiplier = rows[rows["method"] == "multiplier"]
+    alphas = sorted({float(a) for a in multiplier.get(PARAM_PREFIX + "alpha", ())})
+    data = {
+        f"alpha={a:g}": _iterations_by_test(select_variant(rows, "multiplier", alpha=a))
+        for a in alphas
+    }
+    return pd.DataFrame(data, index=list(ROW_NAMES))
+
+
+def format_iterations(value: float) -> str:
+    """Integer counts as integers, averages with two decimals, non-converged as ``n/c``."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/c"
+    return f"{value:.0f}" if float(value).is_integer() else f"{value:.2f}"
+
+
+def format_table2(frame: pd.DataFrame) -> str:
+    """Plain-text rendering for the terminal (``-`` where the paper gives no number)."""
+    return table2_cells(frame).to_string()
+
+
+def table2_cells(frame: pd.DataFrame) -> pd.DataFrame:
+    """:func:`table2` as display strings: ``-`` no published number, ``n/c``, signed diff."""
+    shown = frame.copy()
+    for column in shown.columns:
+        source = column[1]
+        shown[column] = [
+            ("-" if source != "ours" and math.isnan(v) else format_iterations(v))
+            if source != "diff"
+            else ("" if math.isnan(v) else f"{v:+.2f}".rstrip("0").rstrip("."))
+            for v in frame[column]
+        ]
+    return shown
+
+
+def methods_on_paper_tests(results: pd.DataFrame) -> pd.DataFrame:
+    """Every method variant on Tests 1-4: iterations per test (NaN = not converged), their
+    average, and the median solve wall time in ms; multiplier variants other than the
+    default alpha are left to :func:`alpha_sweep`."""
+    rows = paper_rows(results)
+    data = {}
+    for label, group in rows.groupby("method_label", sort=False):
+        first = group.iloc[0]
+        if first["method"] == "multiplier" and "alpha" in first["non_default_params"]:
+            continue
+        by_test = _iterations_by_test(group)
+        by_test["median wall time [ms]"] = float(group["wall_time_s"].median() * 1e3)
+        data[label] = by_test
+    return pd.DataFrame(data).T

@@ -1,0 +1,183 @@
+"""results.csv: the columns of a result row, the one writer and the one reader of the file.
+
+A row is one solve (docs/reports.md lists every column with its unit). Lengths are in mm
+and error angles in degrees whatever the robot's unit; configurations are in rad; energies
+in the problem's energy unit. In the file, a list (``tags``, ``stop_levels``,
+``non_default_params``) is space-separated and a vector (configurations, target
+positions, traces, postures) is space-separated numbers in one cell.
+
+:func:`read_results` turns a file into a typed frame: numbers as numbers, ``verified`` as
+bool, lists as tuples, vectors as numpy arrays and each ``param_<name>`` cell as the value
+it had (number, bool or text). Every consumer of a results file (the report, the console
+tables, ``ikbench report``) reads it through this function.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+PARAM_PREFIX = "param_"
+# What the cells of each column hold (full-match patterns, first match wins); the cells of
+# any other column are numbers where every one parses as a number, else text.
+_KINDS = (
+    ("text", "problem_id|problem_hash|suite|family|robot|length_unit|method|method_label|"
+     r"status|method_status|message|versions|t\d+_frame"),
+    ("int", r"dof|n_levels|n_targets|seed|max_iter|iterations|t\d+_level"),
+    ("bool", "verified"),
+    ("words", "tags|non_default_params"),
+    ("ints", "stop_levels"),
+    ("vector", r"q0_rad|q_final_rad|t\d+_target_mm|trace_energy_l\d+|posture_(q0|final)_mm"),
+    ("int_vector", "posture_parents"),
+    ("param", PARAM_PREFIX + r"\w+"),
+)  # fmt: skip
+_KIND_PATTERNS = [(kind, re.compile(pattern)) for kind, pattern in _KINDS]
+
+# Column order of the file, group by group: identity, stopping rule, method, outcome, each
+# level's columns, each target's columns, configurations and postures, traces, provenance;
+# columns of other kinds keep their order after these.
+_COLUMN_GROUPS = (
+    "problem_id problem_hash suite family robot dof length_unit n_levels n_targets tags seed",
+    "stop_energy_tol stop_position_tol_mm stop_orientation_tol_deg stop_levels max_iter",
+    "method method_label param_{name} non_default_params",
+    "status method_status verified message iterations wall_time_s time_per_iter_s "
+    "limit_violation q_dist_rad",
+    "energy_l{n} pos_err_mm_l{n} rot_err_deg_l{n} energy_ref_l{n} energy_gap_l{n}",
+    "t{n}_frame t{n}_target_mm t{n}_level t{n}_pos_err_mm t{n}_rot_err_deg",
+    "q0_rad q_final_rad posture_parents posture_q0_mm posture_final_mm",
+    "trace_energy_l{n}",
+    "versions",
+)
+_ORDER = [
+    (group, member, re.compile(name.replace("{n}", r"(?P<n>\d+)").replace("{name}", r"(?P<p>\w+)")))
+    for group, names in enumerate(_COLUMN_GROUPS)
+    for member, name in enumerate(names.split())
+]
+
+
+def format_vector(values: Iterable[float], digits: int = 12) -> str:
+    """Space-separated floats, round-trippable to ``digits`` significant digits."""
+    return " ".join(f"{v:.{digits}g}" for v in np.asarray(values, dtype=float).ravel())
+
+
+def parse_vector(text: Any) -> np.ndarray:
+    """Inverse of :func:`format_vector` (empty or missing gives an empty array)."""
+    if not isinstance(text, str) or not text.strip():
+        return np.zeros(0)
+    return np.array([float(v) for v in text.split()])
+
+
+def format_list(values: Iterable[Any]) -> str:
+    """Space-separated items (tags, levels, parameter names)."""
+    return " ".join(str(v) for v in values)
+
+
+def method_params(row: Mapping[str, Any]) -> dict[str, Any]:
+    """The method parameters of a row (its ``param_<name>`` cells that are set)."""
+    return {
+        key[len(PARAM_PREFIX) :]: value
+        for key, value in row.items()
+        if key.startswith(PARAM_PREFIX) and not _missing(value)
+    }
+
+
+def _missing(value: Any) -> bool:
+    return value is None or (isinstance(value, float) and np.isnan(value))
+
+
+def _order_key(position: int, column: str) -> tuple[int, int, str, int]:
+    for group, member, pattern in _ORDER:
+        if match := pattern.fullmatch(column):
+            fields = match.groupdict()
+            return group, int(fields.get("n") or 0), fields.get("p") or "", member
+    return len(_COLUMN_GROUPS), 0, "", position
+
+
+def ordered_columns(columns: Iterable[str]) -> list[str]:
+    """``columns`` in the file's order (see the module docstring)."""
+    columns = list(columns)
+    keys = {c: _order_key(i, c) for i, c in enumerate(columns)}
+    return sorted(columns, key=keys.__getitem__)
+
+
+def _write_csv(rows: Iterable[Mapping[str, Any]], target: Path | io.StringIO) -> None:
+    frame = pd.DataFrame([dict(row) for row in rows])
+    frame[ordered_columns(frame.columns)].to_csv(target, index=False)
+
+
+def write_results(rows: Iterable[Mapping[str, Any]], out_dir: Path) -> Path:
+    """Write ``results.csv`` of ``rows`` into ``out_dir`` (created if needed); its path."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    _write_csv(rows, out_dir / "results.csv")
+    return out_dir / "results.csv"
+
+
+def _parse_param(text: str) -> Any:
+    if text == "":
+        return None
+    if text in ("True", "False"):
+        return text == "True"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            continue
+    return text
+
+
+def _as_float(column: pd.Series) -> pd.Series:
+    try:
+        return column.replace("", "nan").astype(float)
+    except ValueError:  # text
+        return column
+
+
+def _as_int(column: pd.Series) -> pd.Series:
+    if (column == "").any():
+        return pd.array([pd.NA if v == "" else int(float(v)) for v in column], dtype="Int64")
+    return column.astype(float).astype(int)
+
+
+_CONVERT = {
+    "text": lambda column: column,
+    "int": _as_int,
+    "bool": lambda column: column.str.lower().isin(("true", "1")),
+    "words": lambda column: column.map(lambda text: tuple(text.split())),
+    "ints": lambda column: column.map(lambda text: tuple(int(v) for v in text.split())),
+    "vector": lambda column: column.map(parse_vector),
+    "int_vector": lambda column: column.map(lambda text: parse_vector(text).astype(int)),
+    "param": lambda column: pd.Series(map(_parse_param, column), index=column.index, dtype=object),
+}
+
+
+def _typed(name: str, column: pd.Series) -> pd.Series:
+    kind = next((kind for kind, pattern in _KIND_PATTERNS if pattern.fullmatch(name)), None)
+    return _as_float(column) if kind is None else _CONVERT[kind](column)
+
+
+def read_results(path: Path | str | io.StringIO) -> pd.DataFrame:
+    """The rows of a results.csv as a typed frame (see the module docstring).
+
+    Missing numbers are NaN (``<NA>`` in integer columns), missing text is ``""`` and a
+    parameter a row's method does not have is None.
+    """
+    try:
+        frame = pd.read_csv(path, dtype=str, keep_default_na=False)
+    except pd.errors.EmptyDataError:  # a run without solves
+        return pd.DataFrame()
+    return pd.DataFrame({name: _typed(name, frame[name]) for name in frame.columns})
+
+
+def results_frame(rows: Iterable[Mapping[str, Any]]) -> pd.DataFrame:
+    """Rows (e.g. of solves in memory) as the typed frame :func:`read_results` would give
+    for the file :func:`write_results` writes: the same columns, types and values."""
+    buffer = io.StringIO()
+    _write_csv(rows, buffer)
+    buffer.seek(0)
+    return read_results(buffer)

@@ -1,0 +1,2 @@
+"""Running jobs: planning, solving one job and judging it, executors (serial, worker
+processes, Dask), the append-as-you-go store and resume, run metadata."""

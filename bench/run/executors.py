@@ -1,0 +1,266 @@
+"""Where solves run: in this process, in local worker processes, or on a Dask cluster.
+
+Every executor yields ``(job index, Solve)`` as solves finish (completion order) and keeps
+the harness time of each solve in ``harness_time_s`` (seconds from handing the job over to
+receiving its row), so that the harness overhead can be measured. Wall times in the rows
+are always measured inside the worker around the solve alone
+(:func:`ikbench.bench.run.solve.solve_one`).
+
+Problems pickle (the Pinocchio model included), so jobs ship the :class:`Problem` itself;
+workers do not rebuild suites. Method classes travel by reference, so workers must be able
+to import them: :class:`WorkerSetup` re-loads the parent's plugins and registers the
+parent's method classes in each worker.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import ExitStack, contextmanager
+from typing import Any, Protocol
+
+import numpy as np
+
+from ikbench.bench.run.job import Job
+from ikbench.bench.run.solve import Solve, solve_one, unfinished
+from ikbench.bench.run.worker_pool import WorkerPool, WorkerSetup
+from ikbench.problems import Status
+from ikbench.problems.exceptions import IkBenchError
+
+
+class ExecutorError(IkBenchError):
+    """Bad executor options (worker count, Dask address, time limit)."""
+
+
+class Executor(Protocol):
+    """Runs jobs and yields finished solves."""
+
+    name: str
+    workers: int
+    harness_time_s: dict[int, float]
+
+    def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]: ...
+
+
+class SerialExecutor:
+    """Solves in this process, one after the other (the reference for every other executor)."""
+
+    name = "serial"
+    workers = 1
+
+    def __init__(self) -> None:
+        self.harness_time_s: dict[int, float] = {}
+
+    def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
+        for index, job in enumerate(jobs):
+            start = time.perf_counter()
+            solve = solve_one(job)
+            self.harness_time_s[index] = time.perf_counter() - start
+            yield index, solve
+
+
+class ProcessExecutor:
+    """Solves in ``workers`` local processes, with time limit and crash isolation.
+
+    Args:
+        workers: Number of worker processes.
+        time_limit_s: Per-solve time limit in seconds, or None.
+        setup: What each worker loads first (plugins, method classes).
+    """
+
+    name = "processes"
+
+    def __init__(
+        self,
+        workers: int,
+        *,
+        time_limit_s: float | None = None,
+        setup: WorkerSetup | None = None,
+    ):
+        self.workers = workers
+        self.pool = WorkerPool(workers, time_limit_s=time_limit_s, setup=setup)
+        self.harness_time_s: dict[int, float] = {}
+
+    def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
+        for index, row, elapsed in self.pool.imap_unordered(jobs):
+            self.harness_time_s[index] = elapsed
+            yield index, Solve.from_row(jobs[index], row)
+
+
+_APPLIED_SETUPS: set[int] = set()
+
+
+def _dask_solve(setup: WorkerSetup, job: Job) -> tuple[dict[str, Any], float]:
+    """Task run on a Dask worker: the row of one solve and the worker-side harness time."""
+    start = time.perf_counter()
+    key = hash((setup.plugins, tuple(sorted(setup.methods.items()))))
+    if key not in _APPLIED_SETUPS:
+        setup.apply()
+        _APPLIED_SETUPS.add(key)
+    row = solve_one(job).row
+    return row, time.perf_counter() - start
+
+
+@contextmanager
+def local_cluster(workers: int = 2) -> Iterator[Any]:
+    """A Dask LocalCluster on 127.0.0.1 only: ``workers`` processes of one thread, no
+    dashboard, retries a task once after a worker death, closed on exit."""
+    import dask
+    from distributed import LocalCluster
+
+    with (
+        dask.config.set({"distributed.scheduler.allowed-failures": 1}),
+        LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            scheduler_port=0,
+            dashboard_address=None,
+            worker_dashboard_address=None,
+            death_timeout="30s",
+            silence_logs=40,
+        ) as cluster,
+    ):
+        yield cluster
+
+
+class DaskExecutor:
+    """Solves as tasks on a Dask distributed cluster.
+
+    Args:
+        address: Scheduler address, or ``local`` to start a LocalCluster on 127.0.0.1 for
+            the run (closed afterwards).
+        workers: Workers of the local cluster (one thread each); ignored for an address.
+        setup: What each worker loads before its first solve.
+
+    A worker that dies while solving is restarted by its nanny and the task retried; when
+    the scheduler gives up (``KilledWorker``, after ``distributed.scheduler.allowed-failures``
+    + 1 deaths; 1 + 1 on the local cluster), the task may only have been queued on a worker
+    that another task killed, so it is run once more, alone on the cluster, after the others;
+    only if it kills its worker again does it become an ``error`` row.
+    """
+
+    name = "dask"
+
+    def __init__(self, address: str, *, workers: int = 2, setup: WorkerSetup | None = None):
+        self.address = address
+        self.workers = workers
+        self.setup = setup or WorkerSetup.from_parent()
+        self.harness_time_s: dict[int, float] = {}
+
+    def _client(self, stack: ExitStack) -> Any:
+        from distributed import Client
+
+        if self.address != "local":
+            client = stack.enter_context(Client(self.address, timeout="30s"))
+            self.workers = len(client.scheduler_info().get("workers", {}))
+            return client
+        cluster = stack.enter_context(local_cluster(self.workers))
+        return stack.enter_context(Client(cluster))
+
+    def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
+        from distributed import KilledWorker, as_completed
+
+        with ExitStack() as stack:
+            client = self._client(stack)
+            futures = {self._submit(client, i, job): i for i, job in enumerate(jobs)}
+            suspects: list[int] = []
+            try:
+                for future in as_completed(futures):
+                    index = futures[future]
+                    try:
+                        yield self._finished(index, jobs[index], future.result())
+                    except KilledWorker:  # maybe only queued on a worker another task killed
+                        suspects.append(index)
+                    except Exception as exc:  # the task failed outside solve_one
+                        yield self._failed(index, jobs[index], f"{type(exc).__name__}: {exc}")
+                for index in sorted(suspects):
+                    yield self._alone(client, index, jobs[index])
+            finally:
+                client.cancel(list(futures))
+
+    def _submit(self, client: Any, index: int, job: Job, suffix: str = "") -> Any:
+        return client.submit(
+            _dask_solve, self.setup, job, pure=False, key=f"ikbench-{index}{suffix}"
+        )
+
+    def _finished(
+        self, index: int, job: Job, result: tuple[dict[str, Any], float]
+    ) -> tuple[int, Solve]:
+        row, self.harness_time_s[index] = result
+        return index, Solve.from_row(job, row)
+
+    def _failed(self, index: int, job: Job, message: str) -> tuple[int, Solve]:
+        self.harness_time_s[index] = np.nan
+        return index, unfinished(job, Status.ERROR, message, np.nan)
+
+    def _alone(self, client: Any, index: int, job: Job) -> tuple[int, Solve]:
+        """Re-run a solve whose worker died, alone on the cluster, so the blame is exact."""
+        from distributed import KilledWorker
+
+        future = self._submit(client, index, job, "-alone")
+        try:
+            return self._finished(index, job, future.result())
+        except KilledWorker as exc:
+            message = f"Dask worker died during the solve, also when run alone ({exc})"
+        except Exception as exc:
+            message = f"{type(exc).__name__}: {exc}"
+        return self._failed(index, job, message)
+
+
+def make_executor(
+    *,
+    workers: int | None = None,
+    dask: str | None = None,
+    time_limit_s: float | None = None,
+    plugins: Sequence[str] = (),
+) -> Executor:
+    """The executor the ``run`` options ask for.
+
+    ``--time-limit`` without ``--workers`` runs one isolated worker process (a hung solve in
+    this process could not be stopped). ``--dask`` with ``--time-limit`` is refused.
+
+    Raises:
+        ExecutorError: bad worker count or time limit, or a combination not supported.
+    """
+    if workers is not None and workers < 1:
+        raise ExecutorError(f"--workers must be >= 1, got {workers}")
+    if time_limit_s is not None and not (np.isfinite(time_limit_s) and time_limit_s > 0):
+        raise ExecutorError(
+            f"--time-limit must be a positive number of seconds, got {time_limit_s}"
+        )
+    setup = WorkerSetup.from_parent(plugins)
+    if dask is not None:
+        if time_limit_s is not None:
+            raise ExecutorError(
+                "--time-limit is not supported with --dask (a Dask task cannot be killed); "
+                "use --workers N for per-solve time limits"
+            )
+        if not dask.strip():
+            raise ExecutorError("--dask needs a scheduler address or 'local'")
+        return DaskExecutor(dask.strip(), workers=workers or 2, setup=setup)
+    if workers is None and time_limit_s is None:
+        return SerialExecutor()
+    return ProcessExecutor(workers or 1, time_limit_s=time_limit_s, setup=setup)
+
+
+def executor_metadata(executor: Executor, time_limit_s: float | None = None) -> dict[str, Any]:
+    """``executor``, ``workers``, ``cores`` and a warning when workers exceed the cores."""
+    cores = os.cpu_count() or 1
+    meta: dict[str, Any] = {
+        "executor": executor.name,
+        "workers": executor.workers,
+        "cores": cores,
+        "time_limit_s": time_limit_s,
+    }
+    if executor.name == "dask":
+        meta["dask_address"] = getattr(executor, "address", "")
+    local = executor.name != "dask" or meta.get("dask_address") == "local"
+    if local and executor.workers > cores:
+        meta["timing_warning"] = (
+            f"{executor.workers} workers on {cores} cores: solves competed for CPU, "
+            "so wall times are inflated"
+        )
+    return meta

@@ -1,0 +1,119 @@
+"""The result row of one solve (the columns of :mod:`ikbench.bench.results`)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ikbench.bench.results import PARAM_PREFIX, format_list, format_vector
+from ikbench.bench.run.job import Job
+from ikbench.bench.run.metadata import library_versions
+from ikbench.problems import Evaluation, Problem, Result
+
+
+def _nan_if_none(value: float | None, scale: float = 1.0) -> float:
+    return math.nan if value is None else float(value) * scale
+
+
+def posture_points(problem: Problem, q: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """World positions (robot length unit) of every joint origin, then of every target's
+    frame, at ``q``, and the index of each point's parent joint (-1 for the root)."""
+    model = problem.robot.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    fids = [problem.robot.frame_id(t.frame) for t in problem.targets]
+    points = [data.oMi[j].translation for j in range(model.njoints)]
+    points += [data.oMf[f].translation for f in fids]
+    parents = [-1, *model.parents[1:], *(model.frames[f].parentJoint for f in fids)]
+    return np.array(points), parents
+
+
+def _traces(job: Job, result: Result) -> dict[str, Any]:
+    """Per-iteration level energies and the initial and final postures (mm)."""
+    problem, mm = job.problem, job.problem.robot.mm_per_unit
+    row: dict[str, Any] = {}
+    q_final = np.asarray(result.q, dtype=float)
+    if np.all(np.isfinite(q_final)):
+        initial, parents = posture_points(problem, np.asarray(problem.q0))
+        row["posture_parents"] = format_list(parents)
+        row["posture_q0_mm"] = format_vector(initial * mm)
+        row["posture_final_mm"] = format_vector(posture_points(problem, q_final)[0] * mm)
+    if result.level_energy_trace.size:
+        for level in range(problem.n_levels):
+            row[f"trace_energy_l{level}"] = format_vector(result.level_energy_trace[:, level], 6)
+    return row
+
+
+def build_row(
+    job: Job, result: Result, evaluation: Evaluation, wall_time_s: float, status: str
+) -> dict[str, Any]:
+    """The row of one solve. Lengths are converted to mm, angles to degrees."""
+    problem, variant = job.problem, job.variant
+    mm = problem.robot.mm_per_unit
+    target_level = np.array([t.level for t in problem.targets])
+    iterations = int(result.iterations)
+    rule = problem.stopping
+    row: dict[str, Any] = {
+        "problem_id": problem.id,
+        "problem_hash": problem.content_hash(),
+        "suite": job.suite or problem.family,
+        "family": problem.family,
+        "robot": problem.robot.name,
+        "dof": problem.robot.nq,
+        "length_unit": problem.robot.length_unit,
+        "n_levels": problem.n_levels,
+        "n_targets": len(problem.targets),
+        "tags": format_list(problem.tags),
+        "seed": problem.seed if problem.seed is not None else "",
+        "stop_energy_tol": _nan_if_none(rule.energy_tol),
+        "stop_position_tol_mm": _nan_if_none(rule.position_tol, mm),
+        "stop_orientation_tol_deg": _nan_if_none(rule.orientation_tol_deg),
+        "stop_levels": format_list(rule.levels),
+        "max_iter": problem.max_iter,
+        "method": variant.name,
+        "method_label": variant.label,
+        **{PARAM_PREFIX + key: value for key, value in sorted(variant.params.items())},
+        "non_default_params": format_list(variant.non_default),
+        "status": status,
+        "method_status": str(result.status),
+        "verified": bool(evaluation.converged),
+        "message": result.message,
+        "iterations": iterations,
+        "wall_time_s": wall_time_s,
+        "time_per_iter_s": wall_time_s / iterations if iterations > 0 else math.nan,
+        "limit_violation": evaluation.limit_violation,
+        "q_dist_rad": evaluation.q_distance,
+    }
+    for level in range(problem.n_levels):
+        row[f"energy_l{level}"] = float(evaluation.level_energy[level])
+        row[f"pos_err_mm_l{level}"] = (
+            evaluation.level_max(evaluation.target_position_error, target_level, level) * mm
+        )
+        row[f"rot_err_deg_l{level}"] = evaluation.level_max(
+            evaluation.target_orientation_error_deg, target_level, level
+        )
+        reference = (problem.reference_level_energy or (None,) * problem.n_levels)[level]
+        row[f"energy_ref_l{level}"] = _nan_if_none(reference)
+        row[f"energy_gap_l{level}"] = (
+            math.nan if reference is None else float(evaluation.level_energy[level]) - reference
+        )
+    for i, target in enumerate(problem.targets):
+        row[f"t{i}_frame"] = target.frame
+        row[f"t{i}_target_mm"] = format_vector(np.asarray(target.position) * mm)
+        row[f"t{i}_level"] = target.level
+        row[f"t{i}_pos_err_mm"] = float(evaluation.target_position_error[i]) * mm
+        row[f"t{i}_rot_err_deg"] = (
+            float(evaluation.target_orientation_error_deg[i])
+            if target.has_orientation
+            else math.nan
+        )
+    row["q0_rad"] = format_vector(problem.q0)
+    row["q_final_rad"] = format_vector(result.q)
+    if job.record_traces:
+        row |= _traces(job, result)
+    row["versions"] = library_versions()
+    return row

@@ -1,0 +1,189 @@
+"""A whole ``ikbench run`` execution: executor, append-as-you-go store, resume, Ctrl-C.
+
+Rows go to ``results.jsonl`` in the output directory as solves finish. ``--resume DIR``
+keeps the rows already there and runs only the jobs whose :func:`bench.store.solve_key` is
+missing. On Ctrl-C (SIGINT) or SIGTERM, ``results.csv`` is written from the store with
+every finished row, and the command exits with status 130.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tqdm.auto import tqdm
+
+from ikbench.bench.results import write_results
+from ikbench.bench.run.executors import Executor, SerialExecutor, executor_metadata, make_executor
+from ikbench.bench.run.job import Job, SolveKey, row_key
+from ikbench.bench.run.solve import Solve
+from ikbench.bench.run.store import ResultStore, ordered_rows
+from ikbench.methods import MethodVariant
+from ikbench.problems import Problem, Status
+
+FAILED_STATUSES = frozenset({Status.ERROR, Status.TIMEOUT})
+
+
+@dataclass
+class SweepOptions:
+    """Execution options of ``ikbench run``.
+
+    Attributes:
+        out_dir: Run directory (``results.jsonl`` and ``results.csv``).
+        workers: Local worker processes (None: serial, in this process).
+        dask: Dask scheduler address or ``local`` (None: no Dask).
+        time_limit_s: Per-solve time limit in seconds (None: none).
+        resume: Keep and skip the solves already in ``out_dir``'s store.
+        quiet: No progress bar.
+        plugins: Plugin specs, loaded in every worker as in the parent.
+    """
+
+    out_dir: Path
+    workers: int | None = None
+    dask: str | None = None
+    time_limit_s: float | None = None
+    resume: bool = False
+    quiet: bool = False
+    plugins: Sequence[str] = field(default_factory=tuple)
+
+
+def _sigterm_as_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+@contextmanager
+def _interrupt_on_sigterm() -> Iterator[None]:
+    try:
+        previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def progress_bar(total: int, *, quiet: bool, description: str, initial: int = 0) -> tqdm:
+    """A tqdm bar on stderr (solves done, ETA), shown after 1 s, only on a terminal."""
+    return tqdm(
+        total=total,
+        initial=initial,
+        desc=description,
+        unit="solve",
+        delay=1.0,
+        disable=quiet or not sys.stderr.isatty(),
+        file=sys.stderr,
+    )
+
+
+def run_jobs(
+    jobs: Sequence[Job],
+    *,
+    quiet: bool = False,
+    description: str = "solves",
+    executor: Executor | None = None,
+    store: ResultStore | None = None,
+) -> list[Solve]:
+    """Solve each job, with a progress bar on a terminal.
+
+    Args:
+        jobs: The jobs.
+        quiet: No progress bar.
+        description: Progress bar label.
+        executor: Where the solves run; default serial, in this process.
+        store: Gets each row as it finishes.
+
+    Returns:
+        The solves in job order, whatever order they finished in.
+    """
+    executor = executor or SerialExecutor()
+    solves: dict[int, Solve] = {}
+    not_converged = failed = 0
+    with progress_bar(len(jobs), quiet=quiet, description=description) as bar:
+        for index, solve in executor.solves(jobs):
+            if store is not None:
+                store.append(solve.row)
+            solves[index] = solve
+            not_converged += solve.row["status"] != Status.CONVERGED
+            failed += solve.row["status"] in FAILED_STATUSES
+            bar.set_postfix(not_converged=not_converged, failed=failed, refresh=False)
+            bar.update()
+    return [solves[i] for i in sorted(solves)]
+
+
+def write_partial_csv(store: ResultStore, jobs: Sequence[Job]) -> Path:
+    """``results.csv`` from every row in the store, in job order."""
+    return write_results(ordered_rows(store.rows, [job.key for job in jobs]), store.path.parent)
+
+
+def run_sweep(
+    jobs: Sequence[Job], options: SweepOptions, executor: Executor | None = None
+) -> tuple[list[Solve], dict[str, Any]]:
+    """Run the jobs not yet stored; return every solve of ``jobs`` in job order and metadata.
+
+    Raises:
+        SystemExit: 130 after Ctrl-C / SIGTERM, once the finished rows are saved.
+    """
+    executor = executor or make_executor(
+        workers=options.workers,
+        dask=options.dask,
+        time_limit_s=options.time_limit_s,
+        plugins=options.plugins,
+    )
+    keys = [job.key for job in jobs]
+    with ResultStore(options.out_dir, resume=options.resume) as store:
+        stored = {row_key(row): row for row in store.rows}
+        todo = [job for job, key in zip(jobs, keys, strict=True) if key not in stored]
+        start = time.perf_counter()
+        try:
+            with _interrupt_on_sigterm():
+                new = run_jobs(todo, quiet=options.quiet, executor=executor, store=store)
+        except KeyboardInterrupt:
+            store.sync()
+            path = write_partial_csv(store, jobs)
+            print(
+                f"\nikbench: interrupted; {len(store.rows)} of {len(jobs)} solves saved in "
+                f"{store.path} and {path}; finish with: ikbench run ... --resume "
+                f"{options.out_dir}",
+                file=sys.stderr,
+            )
+            raise SystemExit(130) from None
+    solves = _merge(jobs, keys, stored, new)
+    meta = executor_metadata(executor, options.time_limit_s)
+    meta.update(
+        resumed_solves=len(jobs) - len(todo),
+        new_solves=len(todo),
+        execution_wall_s=round(time.perf_counter() - start, 3),
+    )
+    stray = len(set(stored) - set(keys))
+    if stray:
+        meta["stored_rows_not_in_run"] = stray
+    return solves, meta
+
+
+def _merge(
+    jobs: Sequence[Job],
+    keys: Sequence[SolveKey],
+    stored: dict[SolveKey, dict[str, Any]],
+    new: Sequence[Solve],
+) -> list[Solve]:
+    """Stored and new solves, in job order."""
+    fresh = iter(new)
+    return [
+        Solve.from_row(job, stored[key]) if key in stored else next(fresh)
+        for job, key in zip(jobs, keys, strict=True)
+    ]
+
+
+def run(
+    problems: Sequence[Problem], variants: Sequence[MethodVariant], *, quiet: bool = False
+) -> list[Solve]:
+    """Every problem solved by every variant, in this process, in problem-major order."""
+    return run_jobs([Job(p, v) for p in problems for v in variants], quiet=quiet)

@@ -1,0 +1,57 @@
+"""Spring-weighted least-squares rows of each priority level, for the baseline methods.
+
+The baselines (``dls_nullspace``, ``hqp``) solve, level by level, linearized problems
+``min ||W_l (J_l dq - e_l)||^2`` with ``W_l = diag(sqrt(K))`` over the rows of level l, so
+that ``1/2 ||W_l e_l||^2`` is exactly the level's spring energy V_l of Eq. 20. Rows whose
+spring is 0 (e.g. K2m = 0) carry no weight and are left out.
+
+Units: a weighted row ``sqrt(k) J`` is in sqrt(energy) per rad, a weighted error
+``sqrt(k) e`` in sqrt(energy), where energy = spring constant x squared length unit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ikbench.problems import TaskStack
+
+
+class WeightedLevels:
+    """Preallocated ``A_l = W_l J_l`` and ``b_l = W_l e_l`` for every level of a TaskStack.
+
+    Attributes:
+        rows: Indices into the stack's rows of each level's weighted rows.
+        sqrt_spring: sqrt(K) of those rows.
+        A: Per level, the weighted Jacobian, shape (m_l, n); filled by :meth:`update`.
+        b: Per level, the weighted error, shape (m_l,); filled by :meth:`update`.
+    """
+
+    def __init__(self, stack: TaskStack) -> None:
+        n = stack.J.shape[1]
+        weighted = stack.spring > 0.0
+        self.rows = [
+            np.flatnonzero((stack.row_level == level) & weighted) for level in range(stack.n_levels)
+        ]
+        self.sqrt_spring = [np.sqrt(stack.spring[r]) for r in self.rows]
+        self.A = [np.empty((r.size, n)) for r in self.rows]
+        self.b = [np.empty(r.size) for r in self.rows]
+
+    def update(self, stack: TaskStack) -> None:
+        """Copy the stack's current J and e into the weighted per-level arrays."""
+        for rows, w, A, b in zip(self.rows, self.sqrt_spring, self.A, self.b, strict=True):
+            np.take(stack.J, rows, axis=0, out=A)
+            A *= w[:, None]
+            np.take(stack.e, rows, out=b)
+            b *= w
+
+
+def cap_step(delta_q: np.ndarray, max_step: float) -> np.ndarray:
+    """Scale ``delta_q`` so that its largest joint step is at most ``max_step`` (0 = no cap).
+
+    The direction is kept; ``max_step`` is in rad (or the length unit for prismatic joints).
+    """
+    if max_step > 0.0:
+        largest = float(np.max(np.abs(delta_q), initial=0.0))
+        if largest > max_step:
+            delta_q *= max_step / largest
+    return delta_q

@@ -1,0 +1,256 @@
+"""How a problem family turns into problems: the :class:`Family` base class and sampling.
+
+Every target comes from Pinocchio forward kinematics of a random configuration drawn
+uniformly within the joint limits, intersected with [-pi, pi] rad; joints without limits
+(paper9) are drawn in [-pi/2, pi/2] rad. Problem ``k`` of robot ``r`` in family ``f`` uses
+its own generator ``numpy.random.default_rng(SeedSequence(seed, spawn_key=(crc32(f),
+crc32(r), k)))``, so it does not depend on ``count``, on the other robots or on global
+state. Generated numbers are rounded to 12 decimals so that last-bit differences of
+forward kinematics between platforms do not change the problems.
+
+A family's layout is a tuple of :class:`TaskSpec`. ``source`` says which random
+configuration a target is taken from: ``"a"`` for the configuration that makes the high
+levels satisfiable, ``"b"`` for an independent one (a conflicting target). ``far_from``
+names a higher-priority target frame the target must provably be incompatible with (see
+:mod:`ikbench.problems.bounds`), and ``beyond_reach`` pushes the target position outside
+the frame's reach. Design rule for jointly satisfiable levels: the position/orientation
+constraints drawn from configuration ``"a"`` never outnumber the joints, so their solution
+set is a manifold that a local method can find from any start, not an isolated point.
+
+Problems are spread over the family's robots round robin: problem i goes to robot
+``robots[i % len(robots)]``, with id ``family/robot/kkk``.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import ClassVar, Literal
+
+import numpy as np
+import pinocchio as pin
+
+from ikbench.problems.bounds import frame_distance_bound, frame_reach_bound
+from ikbench.problems.catalog import ROBOTS, CatalogRobot, get_robot
+from ikbench.problems.problem import Problem
+from ikbench.problems.robot import Robot
+from ikbench.problems.springs import spring_rules
+from ikbench.problems.stopping import StoppingRule
+from ikbench.problems.target import Target
+
+DEFAULT_SEED = 0
+UNLIMITED_HALF_RANGE_RAD = math.pi / 2  # sampling range of joints without limits
+SAMPLE_CLIP_RAD = math.pi  # limits wider than +-pi are sampled in +-pi
+ROUND_DECIMALS = 12
+CONFLICT_MARGIN = 0.05  # certified conflicts exceed the distance bound by 5 % of the reach
+BEYOND_REACH = (1.1, 1.3)  # unreachable targets at 1.1-1.3 x the frame's reach bound
+MAX_DRAWS = 2000  # rejection-sampling cap for certified conflicts
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One target of a layout.
+
+    Attributes:
+        frame: Robot frame.
+        level: Priority level (0 = highest).
+        pose: Full pose (position + orientation) if True, position only if False.
+        source: Configuration the target is taken from, ``"a"`` or ``"b"``.
+        far_from: For ``source="b"``: frame of a higher-level target this one must be
+            provably incompatible with (distance certificate), or None.
+        beyond_reach: Put the position beyond the frame's reach bound (unreachable).
+    """
+
+    frame: str
+    level: int
+    pose: bool
+    source: Literal["a", "b"] = "a"
+    far_from: str | None = None
+    beyond_reach: bool = False
+
+
+def problem_rng(family: str, robot: str, index: int, seed: int) -> np.random.Generator:
+    """The random generator of problem ``index`` of ``robot`` in ``family``."""
+    key = (zlib.crc32(family.encode()), zlib.crc32(robot.encode()), index)
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
+
+
+def sampling_bounds(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper sampling bounds of each joint, rad (see module docstring)."""
+    lower = np.where(np.isfinite(robot.lower_limits), robot.lower_limits, -UNLIMITED_HALF_RANGE_RAD)
+    upper = np.where(np.isfinite(robot.upper_limits), robot.upper_limits, UNLIMITED_HALF_RANGE_RAD)
+    return np.maximum(lower, -SAMPLE_CLIP_RAD), np.minimum(upper, SAMPLE_CLIP_RAD)
+
+
+def random_configuration(robot: Robot, rng: np.random.Generator) -> np.ndarray:
+    """A configuration drawn uniformly within :func:`sampling_bounds`, rad."""
+    lower, upper = sampling_bounds(robot)
+    return lower + (upper - lower) * rng.random(robot.nq)
+
+
+def frame_poses(robot: Robot, q: np.ndarray) -> dict[str, pin.SE3]:
+    """World placement of every frame at ``q`` (Pinocchio FK), keyed by frame name."""
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return {f.name: data.oMf[i].copy() for i, f in enumerate(robot.model.frames)}
+
+
+def _round(values: np.ndarray) -> np.ndarray:
+    return np.round(np.asarray(values, dtype=float), ROUND_DECIMALS) + 0.0  # no -0.0
+
+
+def _is_certified(robot: Robot, layout: Sequence[TaskSpec], a: dict, b: dict) -> bool:
+    """Whether every ``far_from`` target of ``b`` is provably incompatible with ``a``."""
+    margin = CONFLICT_MARGIN * robot.reach
+    for spec in layout:
+        if spec.far_from is None:
+            continue
+        bound = frame_distance_bound(robot.model, spec.frame, spec.far_from)
+        distance = np.linalg.norm(b[spec.frame].translation - a[spec.far_from].translation)
+        if not distance > bound + margin:
+            return False
+    return True
+
+
+def draw_configurations(
+    robot: Robot, layout: Sequence[TaskSpec], rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Configurations ``a`` and (if the layout uses it) ``b``, rad.
+
+    With ``b`` targets, both are redrawn until the conflict certificate holds (at most
+    MAX_DRAWS pairs).
+    """
+    if not any(spec.source == "b" for spec in layout):
+        return random_configuration(robot, rng), None
+    for _ in range(MAX_DRAWS):
+        qa, qb = random_configuration(robot, rng), random_configuration(robot, rng)
+        if _is_certified(robot, layout, frame_poses(robot, qa), frame_poses(robot, qb)):
+            return qa, qb
+    raise RuntimeError(f"{robot.name}: no certified conflict in {MAX_DRAWS} draws")
+
+
+def _beyond_reach(robot: Robot, frame: str, pose: pin.SE3, rng: np.random.Generator) -> np.ndarray:
+    """A position along ``pose``'s direction from the origin, 1.1-1.3x the reach bound."""
+    direction = pose.translation / np.linalg.norm(pose.translation)
+    return direction * frame_reach_bound(robot.model, frame) * rng.uniform(*BEYOND_REACH)
+
+
+def layout_targets(
+    robot: Robot, layout: Sequence[TaskSpec], rng: np.random.Generator
+) -> tuple[Target, ...]:
+    """Targets of ``layout``: Eq. 36 springs for full poses, Eq. 37 for positions."""
+    rules = spring_rules(robot.reach)
+    qa, qb = draw_configurations(robot, layout, rng)
+    a = frame_poses(robot, qa)
+    b = frame_poses(robot, qb) if qb is not None else {}
+    targets = []
+    for spec in layout:
+        pose = (a if spec.source == "a" else b)[spec.frame]
+        position = (
+            _beyond_reach(robot, spec.frame, pose, rng) if spec.beyond_reach else pose.translation
+        )
+        targets.append(
+            Target(
+                frame=spec.frame,
+                position=_round(position),
+                rotation=_round(pose.rotation) if spec.pose else None,
+                kf=rules.kf,
+                km=rules.km if spec.pose else 0.0,
+                level=spec.level,
+                name=f"{spec.frame}@l{spec.level}{'/b' if spec.source == 'b' else ''}",
+            )
+        )
+    return tuple(targets)
+
+
+def known_optimum(layout: Sequence[TaskSpec]) -> tuple[float | None, ...]:
+    """Best attainable energy per level known by construction: 0 for every level l such that
+    all targets of levels 0..l come from configuration ``a`` (satisfiable together), else
+    None (left to the reference solver)."""
+    n_levels = 1 + max(spec.level for spec in layout)
+    known: list[float | None] = []
+    for level in range(n_levels):
+        upto = [spec for spec in layout if spec.level <= level]
+        exact = all(spec.source == "a" and not spec.beyond_reach for spec in upto)
+        known.append(0.0 if exact else None)
+    return tuple(known)
+
+
+class Family:
+    """A seeded problem family: name, description, the robots it applies to, and problem i
+    of a robot from a seed (like qpbenchmark's ``TestSet``).
+
+    Subclasses set the class attributes and implement :meth:`layout`.
+
+    Attributes:
+        name: Family name (also the suite name).
+        description: One line for listings.
+        q0: ``"random"`` (an independent random configuration) or ``"singular"`` (the
+            robot's :attr:`CatalogRobot.singular_q0_rad`).
+        rule_levels: Levels the stopping rule applies to; ``None`` means all levels.
+        max_iter: Cap on configuration updates.
+        tags: Tags added to every problem.
+    """
+
+    name: ClassVar[str]
+    description: ClassVar[str]
+    q0: ClassVar[Literal["random", "singular"]] = "random"
+    rule_levels: ClassVar[tuple[int, ...] | None] = None
+    max_iter: ClassVar[int] = 500
+    tags: ClassVar[tuple[str, ...]] = ()
+
+    def layout(self, entry: CatalogRobot, robot: Robot) -> tuple[TaskSpec, ...]:
+        """The targets this family puts on ``robot`` (frames named by ``entry.roles``)."""
+        raise NotImplementedError
+
+    @property
+    def robots(self) -> tuple[str, ...]:
+        """The built-in robots the family applies to, in catalog order."""
+        return tuple(ROBOTS)
+
+    def witness(self, robot_name: str, index: int, seed: int) -> np.ndarray:
+        """Configuration ``a`` of problem ``index``: its ``source="a"`` targets are its FK."""
+        rng = problem_rng(self.name, robot_name, index, seed)
+        robot = get_robot(robot_name)
+        return draw_configurations(robot, self.layout(ROBOTS[robot_name], robot), rng)[0]
+
+    def problem(self, robot_name: str, index: int, seed: int) -> Problem:
+        """Problem ``index`` of ``robot_name`` from ``seed``."""
+        robot, entry = get_robot(robot_name), ROBOTS[robot_name]
+        rng = problem_rng(self.name, robot_name, index, seed)
+        layout = self.layout(entry, robot)
+        targets = layout_targets(robot, layout, rng)
+        n_levels = 1 + max(t.level for t in targets)
+        q0 = (
+            random_configuration(robot, rng)
+            if self.q0 == "random"
+            else np.array(entry.singular_q0_rad, dtype=float)
+        )
+        return Problem(
+            id=f"{self.name}/{robot_name}/{index:03d}",
+            robot=robot,
+            targets=targets,
+            q0=_round(q0),
+            stopping=StoppingRule.tolerances(
+                robot.mm_per_unit, self.rule_levels or range(n_levels)
+            ),
+            max_iter=self.max_iter,
+            damping=spring_rules(robot.reach).delta,
+            family=self.name,
+            tags=(self.name, robot_name, *self.tags),
+            seed=seed,
+            reference_level_energy=known_optimum(layout),
+            description=f"{self.name} on {robot_name} ({robot.length_unit}), seed {seed}, #{index}",
+        )
+
+    def generate(
+        self, count: int, seed: int | None = None, robots: Sequence[str] | None = None
+    ) -> list[Problem]:
+        """``count`` problems spread round robin over ``robots`` (default: :attr:`robots`)."""
+        if count < 0:
+            raise ValueError(f"count must be >= 0, got {count}")
+        seed = DEFAULT_SEED if seed is None else seed
+        robots = tuple(robots or self.robots)
+        return [self.problem(robots[i % len(robots)], i // len(robots), seed) for i in range(count)]

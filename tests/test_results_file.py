@@ -1,0 +1,50 @@
+"""results.csv: typed columns written by the run, and the one reader that gives them back."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ikbench.bench.results import ordered_columns, read_results, results_frame, write_results
+from ikbench.bench.run.sweep import run
+from ikbench.methods import parse_method_spec
+from ikbench.problems import build_suite, paper_problems
+
+
+def test_the_reader_gives_back_typed_values(tmp_path):
+    problems = [paper_problems()[0], build_suite("multilevel", 1)[0]]
+    variants = [parse_method_spec(s) for s in ("multiplier:alpha=0.3", "spring_zeta")]
+    rows = [s.row for s in run(problems, variants, quiet=True)]
+    frame = read_results(write_results(rows, tmp_path))
+    assert frame["verified"].dtype == bool and frame["iterations"].dtype == int
+    assert list(frame["param_alpha"]) == [0.3, None, 0.3, None]
+    assert list(frame["param_delta"]) == ["problem"] * 4
+    assert list(frame["non_default_params"]) == [("alpha",), (), ("alpha",), ()]
+    assert list(frame["stop_levels"]) == [(0,), (0,), (0, 1), (0, 1)]
+    assert (
+        list(frame["stop_energy_tol"][:2]) == [0.1, 0.1]
+        and frame["stop_energy_tol"][2:].isna().all()
+    )
+    assert np.allclose(frame["stop_position_tol_mm"][2:], 0.1)  # 0.1 mm whatever the unit
+    assert frame["tags"][0] == ("paper", "test1")
+    for i, row in enumerate(rows):
+        q = frame["q_final_rad"][i]
+        assert isinstance(q, np.ndarray) and np.allclose(
+            q, [float(v) for v in row["q_final_rad"].split()]
+        )
+    pd.testing.assert_frame_equal(results_frame(rows), frame)
+
+
+def test_columns_are_grouped_identity_method_outcome_levels_targets_provenance():
+    columns = ["versions", "t1_level", "energy_l1", "t0_frame", "param_b", "status", "extra",
+               "energy_l0", "pos_err_mm_l0", "problem_id", "param_a", "method",
+               "trace_energy_l0"]  # fmt: skip
+    assert ordered_columns(columns) == [
+        "problem_id", "method", "param_a", "param_b", "status", "energy_l0", "pos_err_mm_l0",
+        "energy_l1", "t0_frame", "t1_level", "trace_energy_l0", "versions", "extra",
+    ]  # fmt: skip
+
+
+def test_an_empty_file_reads_as_an_empty_frame(tmp_path):
+    (tmp_path / "results.csv").write_text("\n")
+    assert read_results(tmp_path / "results.csv").empty
