@@ -73,7 +73,7 @@ def test_the_architecture_contracts_hold(unpacked, tmp_path):
     [
         ("problems/robot.py", "import ikbench.methods.spring", "bench -> methods -> problems"),
         ("bench/report/summary.py", "import ikbench.problems.robot", "results file alone"),
-        ("bench/run/store.py", "import ikbench.bench.run.sweep", "no import cycles"),
+        ("bench/run/store.py", "import ikbench.bench.run.batch", "no import cycles"),
     ],
 )
 def test_an_upward_import_or_a_cycle_breaks_a_contract(unpacked, tmp_path, module, line, contract):

@@ -16,8 +16,8 @@ from ikbench.bench.report.paper_tables import (
     table2,
 )
 from ikbench.bench.results import results_frame
+from ikbench.bench.run.batch import run
 from ikbench.bench.run.plan import PAPER_METHODS
-from ikbench.bench.run.sweep import run
 from ikbench.methods import parse_method_spec
 from ikbench.problems import evaluate, paper_problems, singular_test_optimum_v1
 

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 
 from ikbench.bench.results import ordered_columns, read_results, results_frame, write_results
-from ikbench.bench.run.sweep import run
+from ikbench.bench.run.batch import run
 from ikbench.methods import parse_method_spec
 from ikbench.problems import build_suite, paper_problems
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from ikbench.bench.run.batch import run
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import solve_one
-from ikbench.bench.run.sweep import run
 from ikbench.methods import (
     Method,
     MethodParameterError,

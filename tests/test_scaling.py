@@ -20,6 +20,7 @@ from ikbench.bench.cli import main
 from ikbench.bench.measure.overhead import format_overhead_table, measure_overhead
 from ikbench.bench.measure.speed import available_variants
 from ikbench.bench.results import results_frame
+from ikbench.bench.run.batch import run_jobs
 from ikbench.bench.run.executors import (
     DaskExecutor,
     ExecutorError,
@@ -30,7 +31,6 @@ from ikbench.bench.run.executors import (
 )
 from ikbench.bench.run.job import Job, row_key
 from ikbench.bench.run.store import STORE_NAME, ResultStore, StoreError, read_rows
-from ikbench.bench.run.sweep import run_jobs
 from ikbench.methods import parse_method_spec
 from ikbench.problems import Status, build_suite
 

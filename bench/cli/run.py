@@ -25,6 +25,7 @@ from ikbench.bench.report.paper_tables import (
     table2,
 )
 from ikbench.bench.results import read_results, write_results
+from ikbench.bench.run.batch import BatchOptions, run_batch
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.metadata import run_metadata, write_metadata
 from ikbench.bench.run.plan import (
@@ -34,7 +35,6 @@ from ikbench.bench.run.plan import (
     with_references,
 )
 from ikbench.bench.run.solve import Solve
-from ikbench.bench.run.sweep import SweepOptions, run_sweep
 from ikbench.problems import DEFAULT_SUITES
 from ikbench.problems.reference import cache_dir
 
@@ -111,11 +111,11 @@ def jobs_of(args: argparse.Namespace) -> list[Job]:
     return plan_jobs(planned, args.method)
 
 
-def sweep_options(args: argparse.Namespace) -> SweepOptions:
-    """SweepOptions from the arguments (``--resume DIR`` sets the output)."""
+def batch_options(args: argparse.Namespace) -> BatchOptions:
+    """BatchOptions from the arguments (``--resume DIR`` sets the output)."""
     if args.resume is not None:
         args.out = args.resume
-    return SweepOptions(
+    return BatchOptions(
         out_dir=args.out,
         workers=args.workers,
         dask=args.dask,
@@ -186,7 +186,7 @@ def write_outputs(
 
 def main(args: argparse.Namespace) -> int:
     jobs = jobs_of(args)
-    solves, execution = run_sweep(jobs, sweep_options(args))
+    solves, execution = run_batch(jobs, batch_options(args))
     if "timing_warning" in execution:
         print(f"ikbench: warning: {execution['timing_warning']}", file=sys.stderr)
     suites = list(dict.fromkeys(job.suite for job in jobs))

@@ -31,7 +31,7 @@ FAILED_STATUSES = frozenset({Status.ERROR, Status.TIMEOUT})
 
 
 @dataclass
-class SweepOptions:
+class BatchOptions:
     """Execution options of ``ikbench run``.
 
     Attributes:
@@ -123,8 +123,8 @@ def write_partial_csv(store: ResultStore, jobs: Sequence[Job]) -> Path:
     return write_results(ordered_rows(store.rows, [job.key for job in jobs]), store.path.parent)
 
 
-def run_sweep(
-    jobs: Sequence[Job], options: SweepOptions, executor: Executor | None = None
+def run_batch(
+    jobs: Sequence[Job], options: BatchOptions, executor: Executor | None = None
 ) -> tuple[list[Solve], dict[str, Any]]:
     """Run the jobs not yet stored; return every solve of ``jobs`` in job order and metadata.
 
