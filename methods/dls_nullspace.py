@@ -152,7 +152,7 @@ class DlsNullspace(Method):
         gain, max_step = values["gain"], values["max_step"]
         stack = TaskStack(problem)
         levels = WeightedLevels(stack)
-        n = problem.robot.nq
+        n = problem.robot.nv
         projector = np.empty((n, n))
         delta_q = np.empty(n)
         last_level = problem.n_levels - 1

@@ -78,13 +78,13 @@ class HqpStep:
         self.energy_rule = params["damping_rule"] == "energy"
         self.base_sq = float(params["damping_factor"]) * problem.damping
         self.gain, self.max_step = float(params["gain"]), float(params["max_step"])
-        self.lower, self.upper = problem.robot.lower_limits, problem.robot.upper_limits
+        self.robot = problem.robot
         self.levels = WeightedLevels(stack)
         self.qp_solves = 0
 
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Step bounds (rad): joint limits minus q, intersected with the max_step box."""
-        lo, up = self.lower - q, self.upper - q
+        lo, up = self.robot.step_bounds(q)
         if self.max_step > 0:
             lo, up = np.maximum(lo, -self.max_step), np.minimum(up, self.max_step)
         return lo, up
@@ -94,7 +94,7 @@ class HqpStep:
     ) -> np.ndarray:
         self.levels.update(stack)
         lo, up = self.bounds(q)
-        n = q.size
+        n = self.robot.nv
         x, Z = np.zeros(n), np.eye(n)
         for level, (A, b) in enumerate(zip(self.levels.A, self.levels.b, strict=True)):
             if A.shape[0] == 0 or Z.shape[1] == 0:

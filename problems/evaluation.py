@@ -24,7 +24,7 @@ class Evaluation:
             (0 for position-only targets).
         limit_violation: Largest excursion beyond a joint limit, rad or length unit (0 if
             inside the limits or unlimited).
-        q_distance: ||q - q0||_2, rad.
+        q_distance: ||q - q0||_2 in the tangent space (``pin.difference``), rad.
     """
 
     finite: bool
@@ -64,5 +64,5 @@ def evaluate(problem: Problem, q: np.ndarray) -> Evaluation:
         target_position_error=position,
         target_orientation_error_deg=np.degrees(orientation_rad),
         limit_violation=violation,
-        q_distance=float(np.linalg.norm(q - problem.q0)),
+        q_distance=float(np.linalg.norm(robot.difference(problem.q0, q))),
     )

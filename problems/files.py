@@ -8,9 +8,9 @@ no problem of a file with an error is returned, so nothing is run from it.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,14 +24,13 @@ from pydantic import ValidationError
 from ikbench.problems.catalog import ROBOTS, get_robot
 from ikbench.problems.exceptions import ProblemDefinitionError, UnknownRobotError
 from ikbench.problems.problem import Problem
-from ikbench.problems.robot import Robot
+from ikbench.problems.robot import ExtraFrame, Robot
 from ikbench.problems.schema import FORMAT_NAME, FORMAT_VERSION, ProblemFile, ProblemSpec, RobotSpec
 from ikbench.problems.springs import spring_rules
 from ikbench.problems.stopping import StoppingRule
 from ikbench.problems.target import Target
 
 _FIELD_IN_MESSAGE = re.compile(r"^(?:Value error, )?([A-Za-z_][\w.\[\]]*): (.*)$", re.S)
-_URDF_SPECS: weakref.WeakKeyDictionary[Robot, dict[str, Any]] = weakref.WeakKeyDictionary()
 
 
 @dataclass(frozen=True)
@@ -104,19 +103,40 @@ def _structure_issues(error: ValidationError, raw: Any) -> list[FileIssue]:
 def read_raw(path: Path) -> Any:
     """The parsed YAML or JSON document (by extension; YAML otherwise)."""
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ProblemFileError(path, [FileIssue("-", "", f"cannot read: {exc}")]) from None
+    except UnicodeDecodeError as exc:
+        message = f"not a text file in UTF-8 ({exc.reason} at byte {exc.start})"
+        raise ProblemFileError(path, [FileIssue("-", "", message)]) from None
     try:
         return json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
     except (ValueError, yaml.YAMLError) as exc:
         raise ProblemFileError(path, [FileIssue("-", "", f"not valid YAML/JSON: {exc}")]) from None
 
 
+def _wrap_joints(spec: RobotSpec, joint_names: Sequence[str]) -> tuple[str, ...]:
+    unknown = [j for j in spec.limit_policy if j not in joint_names]
+    if unknown:
+        raise ProblemDefinitionError(
+            "robot.limit_policy", f"unknown joints {unknown}; joints: {', '.join(joint_names)}"
+        )
+    return tuple(j for j, policy in spec.limit_policy.items() if policy == "wrap")
+
+
+def _extra_frame(spec: Any) -> ExtraFrame:
+    rotation = _rotation(spec)
+    return ExtraFrame(
+        spec.name,
+        spec.parent,
+        tuple(spec.translation),
+        None if rotation is None else tuple(map(tuple, rotation.tolist())),
+    )
+
+
 def _urdf_robot(spec: RobotSpec, base: Path, cache: dict) -> Robot:
     path = (base / spec.urdf).resolve()
-    key = (str(path), spec.name, tuple(spec.frames), tuple(spec.locked_joints), spec.reach)
-    key += (spec.length_unit or "m",)
+    key = (str(path), spec.model_dump_json(exclude={"urdf"}))
     if key not in cache:
         robot = Robot.from_urdf(
             path,
@@ -125,9 +145,9 @@ def _urdf_robot(spec: RobotSpec, base: Path, cache: dict) -> Robot:
             length_unit=spec.length_unit or "m",
             reach=spec.reach,
             locked_joints=spec.locked_joints,
+            extra_frames=[_extra_frame(f) for f in spec.extra_frames],
         )
-        _URDF_SPECS[robot] = spec.model_dump(exclude_none=True) | {"urdf": str(path)}
-        cache[key] = robot
+        cache[key] = dataclasses.replace(robot, wrap_joints=_wrap_joints(spec, robot.joint_names))
     return cache[key]
 
 
@@ -137,7 +157,7 @@ def _robot(spec: RobotSpec, base: Path, cache: dict) -> Robot:
             return _urdf_robot(spec, base, cache)
         except ProblemDefinitionError:
             raise
-        except Exception as exc:  # Pinocchio's URDF parser raises plain exceptions
+        except Exception as exc:  # Pinocchio raises plain exceptions
             raise ProblemDefinitionError("robot.urdf", f"cannot load {spec.urdf}: {exc}") from None
     try:
         robot = get_robot(spec.name)
@@ -148,7 +168,12 @@ def _robot(spec: RobotSpec, base: Path, cache: dict) -> Robot:
             "robot.length_unit",
             f"robot {robot.name!r} is in {robot.length_unit}, the file says {spec.length_unit}",
         )
-    return robot
+    if not spec.limit_policy:
+        return robot
+    key = (spec.name, tuple(sorted(spec.limit_policy.items())))
+    if key not in cache:
+        cache[key] = dataclasses.replace(robot, wrap_joints=_wrap_joints(spec, robot.joint_names))
+    return cache[key]
 
 
 def _rotation(target: Any) -> np.ndarray | None:
@@ -234,19 +259,32 @@ def load_problems(path: str | Path) -> list[Problem]:
 
 
 def _robot_entry(robot: Robot) -> dict[str, Any]:
-    if robot.name in ROBOTS and get_robot(robot.name) is robot:
-        return {"name": robot.name, "length_unit": robot.length_unit}
-    if robot in _URDF_SPECS:
-        return dict(_URDF_SPECS[robot])
-    if Path(robot.source).is_file():
-        return {
-            "urdf": str(Path(robot.source).resolve()),
-            "name": robot.name,
-            "length_unit": robot.length_unit,
-            "frames": list(robot.frames),
-            "reach": robot.reach,
-        }
-    raise ProblemDefinitionError("robot", f"robot {robot.name!r} is neither built in nor a URDF")
+    policy = {"limit_policy": dict.fromkeys(robot.wrap_joints, "wrap")} if robot.wrap_joints else {}
+    if robot.name in ROBOTS and get_robot(robot.name).source == robot.source:
+        return {"name": robot.name, "length_unit": robot.length_unit, **policy}
+    if not Path(robot.source).is_file():
+        raise ProblemDefinitionError(
+            "robot", f"robot {robot.name!r} is neither built in nor a URDF"
+        )
+    locked = dict(robot.locked_joints)
+    entry: dict[str, Any] = {
+        "urdf": str(Path(robot.source).resolve()),
+        "name": robot.name,
+        "length_unit": robot.length_unit,
+        "frames": list(robot.frames),
+        "reach": robot.reach,
+    }
+    if locked:
+        entry["locked_joints"] = (
+            locked if any(v is not None for v in locked.values()) else [*locked]
+        )
+    if robot.extra_frames:
+        entry["extra_frames"] = [
+            {"name": f.name, "parent": f.parent, "translation": list(f.translation)}
+            | ({} if f.rotation is None else {"rotation": [list(r) for r in f.rotation]})
+            for f in robot.extra_frames
+        ]
+    return entry | policy
 
 
 def problem_entry(problem: Problem) -> dict[str, Any]:

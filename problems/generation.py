@@ -2,11 +2,15 @@
 
 Every target comes from Pinocchio forward kinematics of a random configuration drawn
 uniformly within the joint limits, intersected with [-pi, pi] rad; joints without limits
-(paper9) are drawn in [-pi/2, pi/2] rad. Problem ``k`` of robot ``r`` in family ``f`` uses
-its own generator ``numpy.random.default_rng(SeedSequence(seed, spawn_key=(crc32(f),
-crc32(r), k)))``, so it does not depend on ``count``, on the other robots or on global
-state. Generated numbers are rounded to 12 decimals so that last-bit differences of
-forward kinematics between platforms do not change the problems.
+(paper9, continuous joints) are drawn in [-pi/2, pi/2] rad, and joints of several degrees
+of freedom (a free flyer) stay at neutral. The draw is made in the chart coordinates
+(:meth:`Robot.configuration`), which are q itself on a vector space.
+
+Problem ``k`` of robot ``r`` in family ``f`` uses its own generator
+``numpy.random.default_rng(SeedSequence(seed, spawn_key=(crc32(f), crc32(r), k)))``, so it
+does not depend on ``count``, on the other robots or on global state. Generated numbers are
+rounded to 12 decimals so that last-bit differences of forward kinematics between platforms
+do not change the problems.
 
 A family's layout is a tuple of :class:`TaskSpec`. ``source`` says which random
 configuration a target is taken from: ``"a"`` for the configuration that makes the high
@@ -78,16 +82,24 @@ def problem_rng(family: str, robot: str, index: int, seed: int) -> np.random.Gen
 
 
 def sampling_bounds(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper sampling bounds of each joint, rad (see module docstring)."""
-    lower = np.where(np.isfinite(robot.lower_limits), robot.lower_limits, -UNLIMITED_HALF_RANGE_RAD)
-    upper = np.where(np.isfinite(robot.upper_limits), robot.upper_limits, UNLIMITED_HALF_RANGE_RAD)
+    """Lower and upper sampling bounds of each degree of freedom, rad (module docstring)."""
+    lower = np.full(robot.nv, -UNLIMITED_HALF_RANGE_RAD)
+    upper = np.full(robot.nv, UNLIMITED_HALF_RANGE_RAD)
+    for joint in robot.model.joints[1:]:
+        if joint.nv > 1:
+            lower[joint.idx_v : joint.idx_v + joint.nv] = upper[
+                joint.idx_v : joint.idx_v + joint.nv
+            ] = 0
+    b = robot.bounds
+    lower[b.v_index] = np.where(np.isfinite(b.lower), b.lower, -UNLIMITED_HALF_RANGE_RAD)
+    upper[b.v_index] = np.where(np.isfinite(b.upper), b.upper, UNLIMITED_HALF_RANGE_RAD)
     return np.maximum(lower, -SAMPLE_CLIP_RAD), np.minimum(upper, SAMPLE_CLIP_RAD)
 
 
 def random_configuration(robot: Robot, rng: np.random.Generator) -> np.ndarray:
     """A configuration drawn uniformly within :func:`sampling_bounds`, rad."""
     lower, upper = sampling_bounds(robot)
-    return lower + (upper - lower) * rng.random(robot.nq)
+    return robot.configuration(lower + (upper - lower) * rng.random(robot.nv))
 
 
 def frame_poses(robot: Robot, q: np.ndarray) -> dict[str, pin.SE3]:

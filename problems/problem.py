@@ -23,7 +23,8 @@ class Problem:
         id: Unique identifier, ``family/name``, e.g. ``paper/test1``.
         robot: The robot.
         targets: Targets, any number, on contiguous priority levels 0..n_levels-1.
-        q0: Initial configuration, shape (robot.nq,), rad (or length unit for prisms).
+        q0: Initial configuration, shape (robot.nq,), rad (or length unit for prisms; a
+            continuous joint's (cos, sin), a free flyer's position and quaternion).
         stopping: Convergence rule shared by all methods and the evaluator; default: every
             target of every level within 0.1 mm and 0.01 deg, in the robot's length unit
             (:meth:`StoppingRule.tolerances`).
@@ -80,6 +81,12 @@ class Problem:
             )
         if not np.all(np.isfinite(q0)):
             raise ProblemDefinitionError(f"{where}: q0", "must be finite")
+        if not self.robot.is_configuration(q0, 1e-9):
+            raise ProblemDefinitionError(
+                f"{where}: q0",
+                "is not a configuration of the robot: the (cos, sin) pair of a continuous joint "
+                "and the quaternion of a free flyer must have unit norm",
+            )
         q0 = q0.copy()
         q0.setflags(write=False)
         object.__setattr__(self, "q0", q0)
@@ -135,6 +142,8 @@ class Problem:
         h = hashlib.sha256()
         h.update(self.robot.name.encode())
         h.update(self.robot.source.encode())
+        if definition := self.robot.definition():  # only robots built with extras
+            h.update(definition.encode())
         h.update(np.asarray(self.q0).tobytes())
         for t in self.targets:
             h.update(t.frame.encode())

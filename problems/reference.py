@@ -27,9 +27,9 @@ Energies and gradients use :class:`problems.kinematics.TaskStack` (the single de
 e(q)); the orientation rows of the gradient use the exact derivative of the angle-axis
 error, ``d log3(R_d R^T)/dq = -Jlog3(R_d R^T) J_omega``.
 
-References are cached as JSON under ``$IKBENCH_CACHE/references`` (default
-``.ikbench-cache/references`` in the working directory), one file per content hash and
-solver settings.
+References are cached as JSON under ``$IKBENCH_CACHE/references``, by default the user's
+cache directory (``platformdirs``: ``$XDG_CACHE_HOME/ikbench`` or ``~/.cache/ikbench`` on
+Linux), whatever the working directory; one file per content hash and solver settings.
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from platformdirs import user_cache_dir
 from scipy.optimize import least_squares, minimize
 
 from ikbench.problems.generation import sampling_bounds
@@ -53,7 +54,6 @@ from ikbench.problems.problem import Problem
 
 ALGORITHM_VERSION = 1
 CACHE_ENV = "IKBENCH_CACHE"
-DEFAULT_CACHE_DIR = Path(".ikbench-cache")
 SLACK_MM = 1e-3  # absolute slack on higher levels, as a length: 1 um
 SLACK_REL = 1e-6  # relative slack on higher levels
 EXTRA_BATCHES = 3  # further batches of starts when a known level-0 optimum is not attained
@@ -97,26 +97,36 @@ class Reference:
 
 
 class _Energies:
-    """Level energies and exact gradients of a problem, with one Pinocchio pass per q."""
+    """Level energies and exact gradients of a problem, with one Pinocchio pass per point.
+
+    The solvers work on the chart coordinates x (nv,) of :meth:`Robot.configuration`, which
+    are q itself on a vector space; elsewhere the gradients get the chart's Jacobian
+    ``pin.dIntegrate(model, neutral, x)``.
+    """
 
     def __init__(self, problem: Problem) -> None:
+        self.robot = problem.robot
         self.stack = TaskStack(problem)
         self.sqrt_k = np.sqrt(self.stack.spring)
         self._q: np.ndarray | None = None
         self.jac = np.zeros_like(self.stack.J)
 
-    def update(self, q: np.ndarray) -> None:
-        if self._q is not None and np.array_equal(q, self._q):
+    def update(self, x: np.ndarray) -> None:
+        if self._q is not None and np.array_equal(x, self._q):
             return
         stack = self.stack
-        stack.update(q)
+        stack.update(self.robot.configuration(x))
         self.jac[:] = -stack.J
         for i, target in enumerate(stack.targets):
             if target.rotation is not None:
                 s = stack.row_start[i] + 3
                 error = target.rotation @ stack.frame_rotations[i].T
                 self.jac[s : s + 3] = -pin.Jlog3(error) @ stack.J[s : s + 3]
-        self._q = np.array(q, dtype=float)
+        if not self.robot.is_vector_space:
+            model = self.robot.model
+            chart = pin.dIntegrate(model, pin.neutral(model), x, pin.ArgumentPosition.ARG1)
+            self.jac[:] = self.jac @ chart
+        self._q = np.array(x, dtype=float)
 
     def rows(self, level: int) -> np.ndarray:
         return self.stack.row_level == level
@@ -142,18 +152,20 @@ class _Energies:
 
 
 def _bounds(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
-    return problem.robot.lower_limits, problem.robot.upper_limits
+    return problem.robot.tangent_bounds
 
 
 def _starts(
     problem: Problem, settings: ReferenceSettings, rng: np.random.Generator, include_q0: bool
 ) -> list[np.ndarray]:
-    """``n_starts`` starts: q0 (clipped to the limits) if asked, then random configurations."""
+    """``n_starts`` starts (chart coordinates): q0 clipped to the limits if asked, then random
+    configurations."""
     lower, upper = _bounds(problem)
     low, high = sampling_bounds(problem.robot)
-    starts = [np.clip(np.array(problem.q0), lower, upper)] if include_q0 else []
+    q0 = problem.robot.coordinates(np.array(problem.q0))
+    starts = [np.clip(q0, lower, upper)] if include_q0 else []
     while len(starts) < settings.n_starts:
-        starts.append(low + (high - low) * rng.random(problem.robot.nq))
+        starts.append(low + (high - low) * rng.random(problem.robot.nv))
     return starts
 
 
@@ -331,15 +343,15 @@ def solve_reference(problem: Problem, settings: ReferenceSettings | None = None)
     best = min(candidates, key=lambda q: energies.energy(q, len(optimum) - 1))
     return Reference(
         level_energy=tuple(found),
-        q=np.array(best),
+        q=np.array(problem.robot.configuration(best)),
         wall_time_s=time.perf_counter() - start_time,
         settings_tag=settings.tag,
     )
 
 
 def cache_dir() -> Path:
-    """Directory of cached references: ``$IKBENCH_CACHE/references`` or the default."""
-    return Path(os.environ.get(CACHE_ENV) or DEFAULT_CACHE_DIR) / "references"
+    """Directory of cached references: ``$IKBENCH_CACHE/references`` or the user cache's."""
+    return Path(os.environ.get(CACHE_ENV) or user_cache_dir("ikbench")) / "references"
 
 
 def _cache_path(problem: Problem, settings: ReferenceSettings) -> Path:

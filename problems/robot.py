@@ -1,9 +1,15 @@
-"""Robots: a Pinocchio model, its length unit and the frames targets may name."""
+"""Robots: a Pinocchio model, its length unit, the frames targets may name, and how its joint
+limits are kept."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+import math
+import os
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Literal
 
@@ -14,25 +20,75 @@ from ikbench.problems.exceptions import ProblemDefinitionError, UnknownFrameErro
 
 LengthUnit = Literal["mm", "m"]
 MM_PER_UNIT: dict[str, float] = {"mm": 1.0, "m": 1000.0}
+LIMIT_POLICIES = ("clamp", "wrap")
 
 # Pinocchio stores "no limit" as +-DBL_MAX; anything this large is treated as unlimited.
 _NO_LIMIT = 1e300
 
 
+@dataclass(frozen=True)
+class ExtraFrame:
+    """A frame added to a robot's model, fixed to an existing frame (e.g. a tool centre point).
+
+    Attributes:
+        name: Name of the new frame.
+        parent: The existing frame it is fixed to.
+        translation: Its origin in the parent frame, length unit, shape (3,).
+        rotation: Its orientation in the parent frame (3x3, new frame to parent), or None for
+            the parent's orientation.
+    """
+
+    name: str
+    parent: str
+    translation: tuple[float, float, float]
+    rotation: tuple[tuple[float, ...], ...] | None = None
+
+
+@dataclass(frozen=True)
+class JointBounds:
+    """The bounded one-coordinate joints (revolute, prismatic) of a robot.
+
+    Attributes:
+        names: Joint names.
+        q_index: Each joint's index in q.
+        v_index: Each joint's index in a velocity (a step dq, a Jacobian column).
+        lower: Lower limit, rad or length unit (``-inf`` if none).
+        upper: Upper limit (``+inf`` if none).
+        wrap: Whether the joint wraps modulo 2 pi into its range instead of clamping.
+    """
+
+    names: tuple[str, ...]
+    q_index: np.ndarray
+    v_index: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    wrap: np.ndarray
+
+
 @dataclass(frozen=True, eq=False)
 class Robot:
-    """A fixed-base kinematic chain or tree.
+    """A kinematic chain or tree; its configurations may live on a manifold.
+
+    Revolute and prismatic joints have one coordinate each; a continuous joint has two
+    (cos, sin) and a free flyer seven (position, unit quaternion), for one and six degrees of
+    freedom. Configurations q have ``nq`` entries, steps and Jacobian columns ``nv``; a step is
+    applied with ``pin.integrate`` (plain addition on robots that are vector spaces).
 
     Attributes:
         name: Short identifier, e.g. ``paper9`` or ``panda``.
-        model: Pinocchio model. Only joints with ``nq == nv`` (revolute, prismatic) are
-            supported, so that a configuration update is ``q + dq``.
+        model: Pinocchio model.
         length_unit: Unit of every length in the model and in the targets, ``"mm"`` or ``"m"``.
         reach: Characteristic length L of the robot (the paper's total length), in
             ``length_unit``. Used by the spring rules of Eq. 36-38.
         frames: Frame names that targets may refer to (all model frames are accepted; this
             tuple lists the ones worth offering, e.g. end effectors).
         source: Where the model came from (``"code:paper9"`` or a URDF path).
+        locked_joints: Joints of the source frozen when the robot was built, with the value
+            they were frozen at (rad or length unit; None: neutral).
+        extra_frames: Frames added to the source's model.
+        wrap_joints: Bounded revolute joints whose range spans at least 2 pi and that wrap
+            modulo 2 pi into it when a step leaves it; every other bounded joint is clamped
+            (Section 6.2).
     """
 
     name: str
@@ -41,6 +97,9 @@ class Robot:
     reach: float
     frames: tuple[str, ...] = ()
     source: str = "code"
+    locked_joints: tuple[tuple[str, float | None], ...] = ()
+    extra_frames: tuple[ExtraFrame, ...] = ()
+    wrap_joints: tuple[str, ...] = ()
     _frame_ids: dict[str, int] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -48,25 +107,46 @@ class Robot:
             raise ProblemDefinitionError(
                 "robot.length_unit", f"must be 'mm' or 'm', got {self.length_unit!r}"
             )
-        if self.model.nq != self.model.nv:
-            raise ProblemDefinitionError(
-                "robot.model",
-                f"{self.name}: nq={self.model.nq} != nv={self.model.nv}; only revolute and "
-                "prismatic joints are supported (lock or replace continuous/free joints)",
-            )
         if not (np.isfinite(self.reach) and self.reach > 0):
             raise ProblemDefinitionError(
                 "robot.reach", f"must be a positive length, got {self.reach}"
             )
-        ids = {f.name: i for i, f in enumerate(self.model.frames)}
-        self._frame_ids.update(ids)
+        frame_ids = {f.name: i for i, f in enumerate(self.model.frames)}
+        object.__setattr__(self, "_frame_ids", frame_ids)
         for name in self.frames:
-            self.frame_id(name)
+            self.frame_id(name, "robot.frames")
+        object.__setattr__(self, "wrap_joints", tuple(self.wrap_joints))
+        bounds = self.bounds
+        for joint in self.wrap_joints:
+            if joint not in bounds.names:
+                raise ProblemDefinitionError(
+                    "robot.limit_policy",
+                    f"{joint!r} is not a bounded revolute or prismatic joint of {self.name!r}",
+                )
+            i = bounds.names.index(joint)
+            if not bounds.upper[i] - bounds.lower[i] >= 2 * math.pi:
+                raise ProblemDefinitionError(
+                    "robot.limit_policy",
+                    f"joint {joint!r} cannot wrap: its range "
+                    f"[{bounds.lower[i]:g}, {bounds.upper[i]:g}] is shorter than 2 pi",
+                )
 
     @property
     def nq(self) -> int:
-        """Number of joint coordinates."""
+        """Number of configuration coordinates."""
         return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        """Number of degrees of freedom (entries of a step, columns of a Jacobian)."""
+        return self.model.nv
+
+    @cached_property
+    def is_vector_space(self) -> bool:
+        """Whether every joint is a plain coordinate, so that ``integrate(q, v) = q + v``."""
+        return self.nq == self.nv and all(
+            j.nq == 1 or j.shortname() == "JointModelTranslation" for j in self.model.joints[1:]
+        )
 
     @property
     def mm_per_unit(self) -> float:
@@ -75,7 +155,7 @@ class Robot:
 
     @property
     def joint_names(self) -> tuple[str, ...]:
-        """Names of the actuated joints, in configuration order."""
+        """Names of the joints, in configuration order."""
         return tuple(self.model.names[1:])
 
     def frame_id(self, name: str, field_name: str = "frame") -> int:
@@ -83,29 +163,92 @@ class Robot:
         try:
             return self._frame_ids[name]
         except KeyError:
-            offered = ", ".join(self.frames) if self.frames else "see robot.model.frames"
+            offered = ", ".join(self.frames) if self.frames else ", ".join(self._frame_ids)
             raise UnknownFrameError(
                 field_name, f"robot {self.name!r} has no frame {name!r} (offered: {offered})"
             ) from None
 
     @property
     def lower_limits(self) -> np.ndarray:
-        """Lower joint limits in rad or length unit; ``-inf`` where the joint has none."""
+        """Lower limit of each configuration coordinate; ``-inf`` where there is none."""
         lower = np.array(self.model.lowerPositionLimit, dtype=float)
         lower[lower <= -_NO_LIMIT] = -np.inf
         return lower
 
     @property
     def upper_limits(self) -> np.ndarray:
-        """Upper joint limits in rad or length unit; ``+inf`` where the joint has none."""
+        """Upper limit of each configuration coordinate; ``+inf`` where there is none."""
         upper = np.array(self.model.upperPositionLimit, dtype=float)
         upper[upper >= _NO_LIMIT] = np.inf
         return upper
 
+    @cached_property
+    def bounds(self) -> JointBounds:
+        """The bounded one-coordinate joints and their limit policy."""
+        lower, upper = self.lower_limits, self.upper_limits
+        rows = [
+            (self.model.names[j], joint.idx_q, joint.idx_v)
+            for j, joint in enumerate(self.model.joints)
+            if j > 0 and joint.nq == joint.nv == 1
+            if np.isfinite(lower[joint.idx_q]) or np.isfinite(upper[joint.idx_q])
+        ]
+        names = tuple(r[0] for r in rows)
+        q_index = np.array([r[1] for r in rows], dtype=np.intp)
+        return JointBounds(
+            names=names,
+            q_index=q_index,
+            v_index=np.array([r[2] for r in rows], dtype=np.intp),
+            lower=lower[q_index],
+            upper=upper[q_index],
+            wrap=np.array([n in self.wrap_joints for n in names], dtype=bool),
+        )
+
     @property
     def has_limits(self) -> bool:
         """Whether any joint has a finite position limit."""
-        return bool(np.isfinite(self.lower_limits).any() or np.isfinite(self.upper_limits).any())
+        return bool(self.bounds.names)
+
+    @cached_property
+    def tangent_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the chart coordinates x (:meth:`configuration`) that keep every clamped
+        joint within its limits, shape (nv,); +-inf for wrapping and unbounded joints."""
+        lower, upper = np.full(self.nv, -np.inf), np.full(self.nv, np.inf)
+        b = self.bounds
+        keep = ~b.wrap
+        lower[b.v_index[keep]], upper[b.v_index[keep]] = b.lower[keep], b.upper[keep]
+        return lower, upper
+
+    def configuration(self, x: np.ndarray) -> np.ndarray:
+        """The configuration of chart coordinates x (nv,): ``integrate(neutral, x)``, which is
+        x itself on a vector space (revolute and prismatic joints have neutral 0)."""
+        return x if self.is_vector_space else pin.integrate(self.model, pin.neutral(self.model), x)
+
+    def coordinates(self, q: np.ndarray) -> np.ndarray:
+        """The chart coordinates of configuration q (inverse of :meth:`configuration`)."""
+        return q if self.is_vector_space else pin.difference(self.model, pin.neutral(self.model), q)
+
+    def difference(self, q0: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """The step from q0 to q (nv,): ``q - q0`` on a vector space, ``pin.difference`` else."""
+        return q - q0 if self.is_vector_space else pin.difference(self.model, q0, q)
+
+    def is_configuration(self, q: np.ndarray, tol: float = 1e-6) -> bool:
+        """Whether q is on the configuration manifold (unit (cos, sin) pairs and quaternions)."""
+        return self.is_vector_space or bool(pin.isNormalized(self.model, q, tol))
+
+    def step_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds on a step dq (nv,) at q that keep every clamped joint within its limits."""
+        lower, upper = self.tangent_bounds
+        if self.is_vector_space:
+            return lower - q, upper - q
+        x = self.coordinates(q)
+        return lower - x, upper - x
+
+    def definition(self) -> str:
+        """What defines the model beyond its name and source, for a problem's hash: joints
+        locked off neutral, extra frames, wrapping joints ("" when there are none)."""
+        moved = tuple((j, v) for j, v in self.locked_joints if v)
+        parts = (moved, self.extra_frames, self.wrap_joints)
+        return repr(parts) if any(parts) else ""
 
     @classmethod
     def from_urdf(
@@ -116,7 +259,9 @@ class Robot:
         frames: Sequence[str] = (),
         length_unit: LengthUnit = "m",
         reach: float | None = None,
-        locked_joints: Iterable[str] = (),
+        locked_joints: Iterable[str] | Mapping[str, float | None] = (),
+        extra_frames: Sequence[ExtraFrame] = (),
+        wrap_joints: Sequence[str] = (),
         source: str | None = None,
     ) -> Robot:
         """Load a fixed-base robot from a URDF file (kinematics only, no meshes).
@@ -124,34 +269,117 @@ class Robot:
         Args:
             path: URDF file.
             name: Robot name; defaults to the model name in the file.
-            frames: Frames to offer as targets.
+            frames: Frames to offer as targets (extra frames included).
             length_unit: Unit of the URDF lengths; URDF is metres by convention.
             reach: L for the spring rules, in ``length_unit``; defaults to
                 :func:`estimate_reach` over ``frames`` (or all frames).
-            locked_joints: Joints to freeze at their neutral value (e.g. gripper fingers).
+            locked_joints: Joints to freeze (e.g. gripper fingers): names (at the neutral
+                value) or a mapping name -> value (rad or length unit; None: neutral).
+            extra_frames: Frames to add, e.g. a tool centre point.
+            wrap_joints: Joints that wrap modulo 2 pi instead of clamping.
             source: Recorded as :attr:`source` (default: the path).
+
+        Raises:
+            ProblemDefinitionError: the file is missing or not a valid URDF (the message
+                names the file and the parser's reason), a locked joint, a frame or an extra
+                frame's parent is unknown (the message lists what exists).
         """
         path = Path(path)
         if not path.is_file():
             raise ProblemDefinitionError("robot.urdf", f"no such file: {path}")
-        model = pin.buildModelFromUrdf(str(path))
-        locked = list(locked_joints)
-        if locked:
-            missing = [j for j in locked if not model.existJointName(j)]
-            if missing:
-                raise ProblemDefinitionError("robot.locked_joints", f"unknown joints {missing}")
-            ids = [model.getJointId(j) for j in locked]
-            model = pin.buildReducedModel(model, ids, pin.neutral(model))
-        if reach is None:
-            reach = estimate_reach(model, frames)
+        model = _parse_urdf(path)
+        locked = dict(locked_joints) if isinstance(locked_joints, Mapping) else {}
+        locked |= {j: None for j in locked_joints if j not in locked}
+        model = _lock(model, locked)
+        for extra in extra_frames:
+            _add_frame(model, extra)
+        names = [f.name for f in model.frames]
+        for frame in frames:
+            if frame not in names:
+                raise UnknownFrameError(
+                    "robot.frames",
+                    f"{path.name} has no frame {frame!r}; frames: {', '.join(names)}",
+                )
         return cls(
             name=name or model.name,
             model=model,
             length_unit=length_unit,
-            reach=float(reach),
+            reach=float(reach if reach is not None else estimate_reach(model, frames)),
             frames=tuple(frames),
             source=source or str(path),
+            locked_joints=tuple(locked.items()),
+            extra_frames=tuple(extra_frames),
+            wrap_joints=tuple(wrap_joints),
         )
+
+
+@contextmanager
+def _stderr_captured():
+    """Collect what C++ code writes to file descriptor 2 (urdfdom's parser messages)."""
+    with tempfile.TemporaryFile() as sink:
+        saved = os.dup(2)
+        os.dup2(sink.fileno(), 2)
+        lines: list[str] = []
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            lines += sink.read().decode(errors="replace").splitlines()
+
+
+def _parse_urdf(path: Path) -> pin.Model:
+    with _stderr_captured() as messages:
+        try:
+            return pin.buildModelFromUrdf(str(path))
+        except (ValueError, RuntimeError) as exc:
+            failure = exc
+    reasons = [m.split("Error:", 1)[1].strip() for m in messages if "Error:" in m]
+    reason = "; ".join(reasons) or str(failure)
+    raise ProblemDefinitionError("robot.urdf", f"{path} is not a valid URDF: {reason}")
+
+
+def _lock(model: pin.Model, locked: Mapping[str, float | None]) -> pin.Model:
+    """``model`` with the ``locked`` joints frozen (a reduced model)."""
+    if not locked:
+        return model
+    missing = [j for j in locked if not model.existJointName(j)]
+    if missing:
+        joints = ", ".join(model.names[1:])
+        raise ProblemDefinitionError(
+            "robot.locked_joints", f"unknown joints {missing}; joints: {joints}"
+        )
+    q = pin.neutral(model)
+    step = np.zeros(model.nv)
+    for joint, value in locked.items():
+        if value is not None:
+            jmodel = model.joints[model.getJointId(joint)]
+            if jmodel.nv != 1:
+                raise ProblemDefinitionError(
+                    "robot.locked_joints",
+                    f"{joint!r} has {jmodel.nv} degrees of freedom; lock it at neutral",
+                )
+            step[jmodel.idx_v] = value
+    q = pin.integrate(model, q, step)
+    return pin.buildReducedModel(model, [model.getJointId(j) for j in locked], q)
+
+
+def _add_frame(model: pin.Model, extra: ExtraFrame) -> None:
+    if model.existFrame(extra.name):
+        raise ProblemDefinitionError("robot.extra_frames", f"a frame {extra.name!r} exists")
+    if not model.existFrame(extra.parent):
+        raise UnknownFrameError(
+            "robot.extra_frames", f"{extra.name!r}: no parent frame {extra.parent!r}"
+        )
+    parent_id = model.getFrameId(extra.parent)
+    parent = model.frames[parent_id]
+    rotation = np.eye(3) if extra.rotation is None else np.array(extra.rotation, dtype=float)
+    offset = pin.SE3(rotation, np.array(extra.translation, dtype=float))
+    frame = pin.Frame(
+        extra.name, parent.parentJoint, parent_id, parent.placement * offset, pin.FrameType.OP_FRAME
+    )
+    model.addFrame(frame)
 
 
 def estimate_reach(model: pin.Model, frames: Sequence[str] = ()) -> float:

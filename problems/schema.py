@@ -1,4 +1,10 @@
-"""The problem file format, version 1: pydantic models of a YAML/JSON problem set.
+"""The problem file format, version 2: pydantic models of a YAML/JSON problem set.
+
+Version 2 adds to the robot: ``extra_frames`` (frames fixed to existing ones, e.g. a tool
+centre point), ``locked_joints`` as a mapping to the value a joint is frozen at, and
+``limit_policy`` (``clamp`` or ``wrap`` per joint). Version 1 files still load; a version-1
+file that uses a version-2 field is refused, naming the field.
+
 
 Units: lengths (``position``, ``robot.reach``, ``stopping.position_tol``) are in the
 robot's ``length_unit`` (``mm`` or ``m``); angles and ``q0`` in rad (or length unit for a
@@ -15,12 +21,13 @@ import math
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ikbench.problems.target import ORTHONORMAL_TOL
 
 FORMAT_NAME = "ikbench-problems"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+VERSION_2_ROBOT_FIELDS = ("extra_frames", "limit_policy")
 QUATERNION_NORM_TOL = 1e-6
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -36,6 +43,45 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
+def _check_rotation(value: list[list[float]]) -> list[list[float]]:
+    matrix = np.array(value)
+    deviation = float(np.max(np.abs(matrix @ matrix.T - np.eye(3))))
+    if deviation > ORTHONORMAL_TOL or np.linalg.det(matrix) < 0:
+        raise ValueError(
+            f"not a rotation matrix (orthonormal, det +1): |R R^T - I| = "
+            f"{deviation:.2e}, det = {np.linalg.det(matrix):.3f}"
+        )
+    return value
+
+
+def _check_quaternion(value: list[float]) -> list[float]:
+    norm = math.sqrt(sum(v * v for v in value))
+    if abs(norm - 1.0) > QUATERNION_NORM_TOL:
+        raise ValueError(f"quaternion [x, y, z, w] must have norm 1, got {norm:.6g}")
+    return value
+
+
+Rotation = Annotated[Matrix3, AfterValidator(_check_rotation)]
+UnitQuaternion = Annotated[Vector4, AfterValidator(_check_quaternion)]
+
+
+class ExtraFrameSpec(_Strict):
+    """A frame fixed to an existing frame: ``translation`` in the parent frame (length unit),
+    ``rotation`` (3x3, new frame to parent) or ``quaternion`` [x, y, z, w], or neither."""
+
+    name: str = Field(min_length=1)
+    parent: str = Field(min_length=1)
+    translation: Vector3
+    rotation: Rotation | None = None
+    quaternion: UnitQuaternion | None = None
+
+    @model_validator(mode="after")
+    def _one_orientation(self) -> ExtraFrameSpec:
+        if self.rotation is not None and self.quaternion is not None:
+            raise ValueError("give 'rotation' or 'quaternion', not both")
+        return self
+
+
 class RobotSpec(_Strict):
     """A built-in robot (``name``) or a URDF file (``urdf``, relative to the problem file)."""
 
@@ -43,16 +89,26 @@ class RobotSpec(_Strict):
     urdf: str | None = None
     length_unit: Literal["mm", "m"] | None = None
     frames: list[str] = Field(default_factory=list)
-    locked_joints: list[str] = Field(default_factory=list)
+    locked_joints: list[str] | dict[str, Finite | None] = Field(default_factory=list)
     reach: Positive | None = None
+    extra_frames: list[ExtraFrameSpec] = Field(default_factory=list)
+    limit_policy: dict[str, Literal["clamp", "wrap"]] = Field(default_factory=dict)
 
     @model_validator(mode="after")
     def _name_or_urdf(self) -> RobotSpec:
         if self.name is None and self.urdf is None:
             raise ValueError("give a built-in robot 'name' or a 'urdf' path")
-        if self.urdf is None and (self.frames or self.locked_joints or self.reach is not None):
-            raise ValueError("frames, locked_joints and reach are only for a 'urdf' robot")
+        urdf_only = self.frames or self.locked_joints or self.reach is not None or self.extra_frames
+        if self.urdf is None and urdf_only:
+            raise ValueError(
+                "frames, locked_joints, extra_frames and reach are only for a 'urdf' robot"
+            )
         return self
+
+    def version_2_fields(self) -> list[str]:
+        """The version-2 fields this robot uses."""
+        used = [f for f in VERSION_2_ROBOT_FIELDS if getattr(self, f)]
+        return used + (["locked_joints"] if isinstance(self.locked_joints, dict) else [])
 
 
 class TargetSpec(_Strict):
@@ -61,33 +117,11 @@ class TargetSpec(_Strict):
     frame: str = Field(min_length=1)
     level: Level
     position: Vector3
-    rotation: Matrix3 | None = None
-    quaternion: Vector4 | None = None
+    rotation: Rotation | None = None
+    quaternion: UnitQuaternion | None = None
     kf: NonNegative | None = None
     km: NonNegative | None = None
     name: str = ""
-
-    @field_validator("rotation")
-    @classmethod
-    def _orthonormal(cls, value: list[list[float]] | None) -> list[list[float]] | None:
-        if value is not None:
-            matrix = np.array(value)
-            deviation = float(np.max(np.abs(matrix @ matrix.T - np.eye(3))))
-            if deviation > ORTHONORMAL_TOL or np.linalg.det(matrix) < 0:
-                raise ValueError(
-                    f"not a rotation matrix (orthonormal, det +1): |R R^T - I| = "
-                    f"{deviation:.2e}, det = {np.linalg.det(matrix):.3f}"
-                )
-        return value
-
-    @field_validator("quaternion")
-    @classmethod
-    def _unit(cls, value: list[float] | None) -> list[float] | None:
-        if value is not None:
-            norm = math.sqrt(sum(v * v for v in value))
-            if abs(norm - 1.0) > QUATERNION_NORM_TOL:
-                raise ValueError(f"quaternion [x, y, z, w] must have norm 1, got {norm:.6g}")
-        return value
 
     @model_validator(mode="after")
     def _one_orientation(self) -> TargetSpec:
@@ -151,8 +185,18 @@ class ProblemSpec(_Strict):
 
 
 class ProblemFile(_Strict):
-    """A problem set: ``format: ikbench-problems``, ``version: 1``, ``problems: [...]``."""
+    """A problem set: ``format: ikbench-problems``, ``version: 1 | 2``, ``problems: [...]``."""
 
     format: Literal["ikbench-problems"]
-    version: Literal[1]
+    version: Literal[1, 2]
     problems: list[ProblemSpec] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _fields_of_the_version(self) -> ProblemFile:
+        for i, problem in enumerate(self.problems):
+            newer = problem.robot.version_2_fields() if self.version == 1 else []
+            if newer:
+                raise ValueError(
+                    f"problems[{i}].robot.{newer[0]}: needs 'version: 2' (this file says 1)"
+                )
+        return self

@@ -10,10 +10,11 @@ import faulthandler
 import os
 import signal
 import time
+from pathlib import Path
 
 import numpy as np
 
-from ikbench.methods import Method, Parameter, register_method
+from ikbench.methods import Method, Parameter, SpringZeta, register_method
 from ikbench.problems import Problem, Result, Status
 
 
@@ -66,7 +67,35 @@ class Exit(Method):
         os._exit(3)
 
 
+class KilledOnce(Method):
+    """The first solve of each problem is killed from outside (SIGKILL, as an out-of-memory
+    kill would); later ones solve like spring_zeta. ``marks`` is a directory for the marks."""
+
+    name = "test_killed_once"
+    parameters = {"marks": Parameter("", "directory remembering the first solves")}
+
+    def solve(self, problem: Problem) -> Result:
+        mark = Path(self.params["marks"]) / problem.id.replace("/", "_")
+        if not mark.exists():
+            mark.touch()
+            os.kill(os.getpid(), signal.SIGKILL)
+        return SpringZeta().solve(problem)
+
+
+class FailsOnce(KilledOnce):
+    """Raises on the first solve of each problem; later ones solve like spring_zeta."""
+
+    name = "test_fails_once"
+
+    def solve(self, problem: Problem) -> Result:
+        mark = Path(self.params["marks"]) / problem.id.replace("/", "_")
+        if not mark.exists():
+            mark.touch()
+            raise RuntimeError("deliberate first failure")
+        return SpringZeta().solve(problem)
+
+
 def register() -> None:
     """Register every method of this module (idempotent)."""
-    for cls in (Slow, Hang, Segfault, Exit):
+    for cls in (Slow, Hang, Segfault, Exit, KilledOnce, FailsOnce):
         register_method(cls, origin="tests/scaling_methods.py")

@@ -8,27 +8,32 @@ import pinocchio as pin
 import pytest
 
 from ikbench.methods.framework.mujoco_model import MujocoConversionError, mujoco_robot
-from ikbench.problems import ROBOTS, Robot, build_paper9, get_robot
+from ikbench.problems import ROBOTS, Robot, build_paper9, example_robot_urdf, get_robot
+from ikbench.problems.generation import random_configuration
 
 TOL = 1e-9
 N_CONFIGURATIONS = 5
+KINOVA = "kinova_description/robots/kinova.urdf"  # continuous joints: q has (cos, sin) pairs
+NAMES = [*sorted(ROBOTS), "kinova"]
 
 
 def _random_configurations(robot: Robot, rng: np.random.Generator, count: int) -> np.ndarray:
-    lower = np.where(np.isfinite(robot.lower_limits), robot.lower_limits, -np.pi)
-    upper = np.where(np.isfinite(robot.upper_limits), robot.upper_limits, np.pi)
-    return rng.uniform(lower, upper, size=(count, robot.nq))
+    return np.array([random_configuration(robot, rng) for _ in range(count)])
+
+
+def _robot(name: str) -> Robot:
+    return Robot.from_urdf(example_robot_urdf(KINOVA)) if name == "kinova" else get_robot(name)
 
 
 def _converted(name: str):
-    robot = get_robot(name)
+    robot = _robot(name)
     try:
         return robot, mujoco_robot(robot)
     except MujocoConversionError as exc:
         pytest.fail(f"robot {name!r} cannot be converted to MuJoCo: {exc}")
 
 
-@pytest.mark.parametrize("name", sorted(ROBOTS))
+@pytest.mark.parametrize("name", NAMES)
 def test_frames_agree_with_pinocchio(name: str) -> None:
     robot, mj = _converted(name)
     model, data = robot.model, robot.model.createData()
@@ -52,7 +57,7 @@ def test_frames_agree_with_pinocchio(name: str) -> None:
     assert worst_rotation < TOL, f"{name}: rotation mismatch {worst_rotation:.3g}"
 
 
-@pytest.mark.parametrize("name", sorted(ROBOTS))
+@pytest.mark.parametrize("name", NAMES)
 def test_site_jacobians_agree_with_pinocchio(name: str) -> None:
     robot, mj = _converted(name)
     model, data = robot.model, robot.model.createData()

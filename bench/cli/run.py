@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 import traceback
 from pathlib import Path
 
@@ -26,16 +27,20 @@ from ikbench.bench.report.paper_tables import (
 )
 from ikbench.bench.results import read_results, write_results
 from ikbench.bench.run.batch import BatchOptions, run_batch
+from ikbench.bench.run.executors import make_executor
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.metadata import run_metadata, write_metadata
 from ikbench.bench.run.plan import (
+    check_selection,
     missing_references,
     plan_jobs,
     planned_problems,
     with_references,
 )
 from ikbench.bench.run.solve import Solve
+from ikbench.bench.run.store import ResultStore
 from ikbench.problems import DEFAULT_SUITES
+from ikbench.problems.exceptions import IkBenchError
 from ikbench.problems.reference import cache_dir
 
 DEFAULT_OUT = Path("reports/latest")
@@ -70,6 +75,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "writes into DIR",
     )
     parser.add_argument(
+        "--retry-errors",
+        action="store_true",
+        help="with --resume: run the solves recorded as 'error' again",
+    )
+    parser.add_argument(
         "--time-limit",
         type=float,
         default=None,
@@ -100,8 +110,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def jobs_of(args: argparse.Namespace) -> list[Job]:
     """The jobs ``args`` name: problems of the files and suites, with references unless
-    ``--no-reference``, times the ``--method`` variants (default: each suite's)."""
+    ``--no-reference``, times the ``--method`` variants (default: each suite's).
+
+    Raises:
+        IkBenchError: a bad selection, found before any problem is built or solved.
+    """
     files = getattr(args, "problems", None) or ()
+    check_selection(args.suite, files, args.count, args.seed, args.method)
     planned = planned_problems(args.suite, files, args.count, args.seed)
     if not getattr(args, "no_reference", True):
         missing = missing_references(planned)
@@ -123,6 +138,7 @@ def batch_options(args: argparse.Namespace) -> BatchOptions:
         resume=args.resume is not None,
         quiet=args.quiet,
         plugins=tuple(args.plugin or ()),
+        retry_errors=args.retry_errors,
     )
 
 
@@ -130,13 +146,16 @@ def print_paper_tables(results: pd.DataFrame) -> None:
     """Table 2 side by side with the paper, the alpha sweep, and the singular test."""
     print("\nTable 2: iterations to convergence (paper vs ours; n/c = not converged in the cap)")
     print(format_table2(table2(results)))
-    print("\nAll methods on Tests 1-4: iterations to convergence (n/c = not converged in the cap)")
     methods = methods_on_paper_tests(results)
-    shown = methods.drop(columns="median wall time [ms]").map(format_iterations)
-    shown["median wall time [ms]"] = methods["median wall time [ms]"].map("{:.3f}".format)
-    print(shown.to_string())
-    print("\nMultiplier method, iterations vs alpha (n/c = not converged within the cap)")
-    print(alpha_sweep(results).map(format_iterations).to_string())
+    if not methods.empty:
+        print("\nAll methods on Tests 1-4: iterations to convergence (n/c = not converged)")
+        shown = methods.drop(columns="median wall time [ms]").map(format_iterations)
+        shown["median wall time [ms]"] = methods["median wall time [ms]"].map("{:.3f}".format)
+        print(shown.to_string())
+    sweep = alpha_sweep(results)
+    if not sweep.empty:
+        print("\nMultiplier method, iterations vs alpha (n/c = not converged within the cap)")
+        print(sweep.map(format_iterations).to_string())
     singular = results[results["problem_id"] == "paper/singular"]
     if not singular.empty:
         print("\nSingular test (Eq. 42-43): final V1 vs the true minimum V1* (mm^2)")
@@ -146,15 +165,16 @@ def print_paper_tables(results: pd.DataFrame) -> None:
         print(shown.to_string(index=False))
 
 
-def write_run_report(args: argparse.Namespace) -> None:
-    """summary.csv and report.html from the run's results.csv, unless ``--no-report``.
+def write_run_report(args: argparse.Namespace) -> bool:
+    """summary.csv and report.html from the run's results.csv, unless ``--no-report``;
+    whether that succeeded.
 
     The report is built from the CSV just written (as ``ikbench report`` would), so both
     give the same page. A failure here never loses the run: results.csv is kept, and the
     message says how to rebuild the report from it.
     """
     if args.no_report:
-        return
+        return True
     out = Path(args.out)
     try:
         summary, html = rebuild_report(out / "results.csv", out, max(1, args.workers or 1))
@@ -165,15 +185,27 @@ def write_run_report(args: argparse.Namespace) -> None:
             f"'ikbench report {out / 'results.csv'}'",
             file=sys.stderr,
         )
-        return
+        return False
     if not args.quiet:
         print(f"wrote {summary} and {html}")
+    return True
+
+
+def check_output(out: Path) -> None:
+    """Refuse an output directory that cannot be created or written, before any work."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out):
+            pass
+    except OSError as exc:
+        raise IkBenchError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
 
 
 def write_outputs(
     args: argparse.Namespace, solves: list[Solve], suites: list[str], execution: dict
-) -> None:
-    """results.csv, run.json, the terminal tables, then summary.csv and report.html."""
+) -> bool:
+    """results.csv, run.json, the terminal tables, then summary.csv and report.html;
+    whether every step succeeded."""
     path = write_results([s.row for s in solves], args.out)
     meta = run_metadata(suites=suites, seed=args.seed, count=args.count, **execution)
     write_metadata(args.out, meta)
@@ -181,14 +213,25 @@ def write_outputs(
         print(f"wrote {path} ({len(solves)} solves)")
         if "paper" in suites:
             print_paper_tables(read_results(path))
-    write_run_report(args)
+    return write_run_report(args)
 
 
 def main(args: argparse.Namespace) -> int:
+    """Exit status 0, 1 when the report failed (results.csv is kept), 2 on bad input."""
+    options = batch_options(args)
+    if options.retry_errors and not options.resume:
+        raise IkBenchError("--retry-errors needs --resume DIR")
+    ResultStore.check(options.out_dir, resume=options.resume)
+    check_output(options.out_dir)
+    executor = make_executor(
+        workers=options.workers,
+        dask=options.dask,
+        time_limit_s=options.time_limit_s,
+        plugins=options.plugins,
+    )
     jobs = jobs_of(args)
-    solves, execution = run_batch(jobs, batch_options(args))
+    solves, execution = run_batch(jobs, options, executor)
     if "timing_warning" in execution:
         print(f"ikbench: warning: {execution['timing_warning']}", file=sys.stderr)
     suites = list(dict.fromkeys(job.suite for job in jobs))
-    write_outputs(args, solves, suites, execution)
-    return 0
+    return 0 if write_outputs(args, solves, suites, execution) else 1

@@ -23,6 +23,15 @@ CONFLICT_FAMILY = "conflict"
 GAP_LEVEL = 1  # the second priority level (the paper's V2)
 
 
+NO_FAMILY = "(no family)"
+
+
+def _by_family(rows: pd.DataFrame):
+    """(family, rows) per family in first-seen order; problems without one under NO_FAMILY."""
+    for family, group in rows.groupby("family", sort=False, dropna=False):
+        yield (family if isinstance(family, str) and family else NO_FAMILY), group
+
+
 def _labels(rows: pd.DataFrame) -> list[str]:
     return list(dict.fromkeys(rows["method_label"].astype(str)))
 
@@ -62,7 +71,7 @@ def _summary(section: Section, results: pd.DataFrame) -> Section:
     summary = summary_table(results)
     if summary.empty:
         return section.nodata("the CSV has no rows")
-    for family, rows in summary.groupby("family", sort=False):
+    for family, rows in _by_family(summary):
         caption = (
             f"Family {family}: per method × robot, success rate [%], iterations [–], wall time "
             f"[ms], median final errors per level (max over the level's targets) [mm, deg]"
@@ -75,7 +84,7 @@ def _summary(section: Section, results: pd.DataFrame) -> Section:
 
 def _profiles(section: Section, results: pd.DataFrame) -> Section:
     """Dolan–Moré performance profiles of wall time and iterations, per family."""
-    for family, rows in results.groupby("family", sort=False):
+    for family, rows in _by_family(results):
         labels = _labels(rows)
         if len(labels) < 2:
             section.blocks.append(
@@ -109,7 +118,7 @@ def _tolerance(section: Section, results: pd.DataFrame) -> Section:
     """Success rate against position and orientation tolerance of the highest level."""
     if "pos_err_mm_l0" not in results:
         return section.nodata("the CSV has no level-0 error columns")
-    for family, rows in results.groupby("family", sort=False):
+    for family, rows in _by_family(results):
         labels = _labels(rows)
         by_label = {label: rows[rows["method_label"] == label] for label in labels}
         errors = {

@@ -45,18 +45,28 @@ def paper_rows(results: pd.DataFrame) -> pd.DataFrame:
     return rows
 
 
-def _iterations_by_test(rows: pd.DataFrame) -> dict[str, float]:
-    """Iterations per test; NaN where the solve did not converge (or is missing)."""
-    out: dict[str, float] = {}
+def _iterations_by_test(rows: pd.DataFrame) -> dict[str, float | None]:
+    """Iterations per test: NaN where the solve did not converge, None where it was not run;
+    the average where every test converged (else NaN, or None if one was not run)."""
+    out: dict[str, float | None] = {}
     for test in PAPER_TESTS:
         match = rows[rows["test"] == test]
-        if match.empty or match.iloc[0]["status"] != "converged":
+        if match.empty:
+            out[test] = None
+        elif match.iloc[0]["status"] != "converged":
             out[test] = math.nan
         else:
             out[test] = float(match.iloc[0]["iterations"])
     values = [out[t] for t in PAPER_TESTS]
-    out["average"] = float(np.mean(values)) if not any(math.isnan(v) for v in values) else math.nan
+    if any(v is None for v in values):
+        out["average"] = None
+    else:
+        out["average"] = math.nan if any(math.isnan(v) for v in values) else float(np.mean(values))
     return out
+
+
+def _minus(ours: float | None, published: float) -> float:
+    return math.nan if ours is None else ours - published
 
 
 def select_variant(rows: pd.DataFrame, method: str, **params: float) -> pd.DataFrame:
@@ -72,7 +82,8 @@ def select_variant(rows: pd.DataFrame, method: str, **params: float) -> pd.DataF
 def table2(results: pd.DataFrame, alphas: tuple[float, ...] = TABLE2_ALPHAS) -> pd.DataFrame:
     """Table 2 with a (method, source) column index: source is ``paper``, ``ours``, ``diff``.
 
-    ``ours`` is NaN where our solve did not converge within the cap; ``diff`` = ours - paper.
+    ``ours`` is NaN where our solve did not converge within the cap and None where it was
+    not run; ``diff`` = ours - paper.
     """
     rows = paper_rows(results)
     columns: dict[tuple[str, str], dict[str, float]] = {}
@@ -80,14 +91,14 @@ def table2(results: pd.DataFrame, alphas: tuple[float, ...] = TABLE2_ALPHAS) -> 
     def add(label: str, published: dict[str, float], ours: dict[str, float]) -> None:
         columns[(label, "paper")] = published
         columns[(label, "ours")] = ours
-        columns[(label, "diff")] = {k: ours[k] - published[k] for k in ROW_NAMES}
+        columns[(label, "diff")] = {k: _minus(ours[k], published[k]) for k in ROW_NAMES}
 
     add("proposed", PUBLISHED_PROPOSED, _iterations_by_test(select_variant(rows, "spring_zeta")))
     for alpha in alphas:
         published = PUBLISHED_MULTIPLIER.get(alpha, dict.fromkeys(ROW_NAMES, math.nan))
         ours = _iterations_by_test(select_variant(rows, "multiplier", alpha=alpha))
         add(f"alpha={alpha:g}", published, ours)
-    frame = pd.DataFrame(columns, index=list(ROW_NAMES))
+    frame = pd.DataFrame(columns, index=list(ROW_NAMES), dtype=object)
     frame.columns = pd.MultiIndex.from_tuples(frame.columns, names=["method", "source"])
     return frame
 
@@ -101,12 +112,15 @@ def alpha_sweep(results: pd.DataFrame) -> pd.DataFrame:
         f"alpha={a:g}": _iterations_by_test(select_variant(rows, "multiplier", alpha=a))
         for a in alphas
     }
-    return pd.DataFrame(data, index=list(ROW_NAMES))
+    return pd.DataFrame(data, index=list(ROW_NAMES), dtype=object)
 
 
-def format_iterations(value: float) -> str:
-    """Integer counts as integers, averages with two decimals, non-converged as ``n/c``."""
-    if value is None or (isinstance(value, float) and math.isnan(value)):
+def format_iterations(value: float | None) -> str:
+    """Integer counts as integers, averages with two decimals, non-converged as ``n/c``, a
+    solve that was not run as ``not run``."""
+    if value is None:
+        return "not run"
+    if math.isnan(value):
         return "n/c"
     return f"{value:.0f}" if float(value).is_integer() else f"{value:.2f}"
 
@@ -122,7 +136,7 @@ def table2_cells(frame: pd.DataFrame) -> pd.DataFrame:
     for column in shown.columns:
         source = column[1]
         shown[column] = [
-            ("-" if source != "ours" and math.isnan(v) else format_iterations(v))
+            ("-" if source == "paper" and math.isnan(v) else format_iterations(v))
             if source != "diff"
             else ("" if math.isnan(v) else f"{v:+.2f}".rstrip("0").rstrip("."))
             for v in frame[column]

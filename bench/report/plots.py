@@ -145,7 +145,7 @@ def alpha_iterations(
         ax.plot(alphas[failed], shown[failed], "x", color=color, ms=8, mew=2)
         paper = [(a, published.get(a, {}).get(test, np.nan)) for a in alphas]
         ax.plot(*zip(*paper, strict=True), "o", mfc="none", color=color, ms=5, label="  paper")
-        if np.isfinite(proposed.get(test, np.nan)):
+        if proposed.get(test) is not None and np.isfinite(proposed[test]):
             ax.axhline(proposed[test], color=color, ls=":", lw=1, label="  proposed (ours)")
     ax.plot([], [], "kx", ms=8, mew=2, label="not converged (drawn at the cap)")
     ax.set_yscale("log")

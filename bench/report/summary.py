@@ -80,10 +80,12 @@ def summary_table(results: pd.DataFrame) -> pd.DataFrame:
         return pd.DataFrame()
     levels = level_indices(results)
     records = []
-    for keys, rows in results.groupby(list(GROUP_KEYS), sort=False):
+    for keys, rows in results.groupby(list(GROUP_KEYS), sort=False, dropna=False):
         records.append({**dict(zip(GROUP_KEYS, keys, strict=True)), **_group_row(rows, levels)})
     table = pd.DataFrame(records)
-    best = table.groupby(["family", "robot"], sort=False)["wall_time_sgm_s"].transform("min")
+    best = table.groupby(["family", "robot"], sort=False, dropna=False)[
+        "wall_time_sgm_s"
+    ].transform("min")
     position = table.columns.get_loc("wall_time_sgm_shift_s") + 1
     table.insert(position, "wall_time_sgm_ratio_to_best", table["wall_time_sgm_s"] / best)
     return table

@@ -42,6 +42,7 @@ class BatchOptions:
         resume: Keep and skip the solves already in ``out_dir``'s store.
         quiet: No progress bar.
         plugins: Plugin specs, loaded in every worker as in the parent.
+        retry_errors: With ``resume``, run the stored ``error`` solves again.
     """
 
     out_dir: Path
@@ -51,6 +52,7 @@ class BatchOptions:
     resume: bool = False
     quiet: bool = False
     plugins: Sequence[str] = field(default_factory=tuple)
+    retry_errors: bool = False
 
 
 def _sigterm_as_interrupt(signum: int, frame: Any) -> None:
@@ -138,7 +140,8 @@ def run_batch(
         plugins=options.plugins,
     )
     keys = [job.key for job in jobs]
-    with ResultStore(options.out_dir, resume=options.resume) as store:
+    store = ResultStore(options.out_dir, resume=options.resume, retry_errors=options.retry_errors)
+    with store:
         stored = {row_key(row): row for row in store.rows}
         todo = [job for job, key in zip(jobs, keys, strict=True) if key not in stored]
         start = time.perf_counter()

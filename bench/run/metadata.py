@@ -14,6 +14,13 @@ from pathlib import Path
 from typing import Any
 
 
+def _version(name: str) -> str:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
 @cache
 def library_versions() -> str:
     """``name=version`` of the libraries that determine the numbers, ';'-joined."""
@@ -39,19 +46,35 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def git_commit() -> str:
-    """The current commit of the working directory's repository, or ``unknown``."""
+# In a source checkout this module is <repository>/bench/run/metadata.py and the package's
+# own __init__ is <repository>/ikbench/__init__.py; an installed copy has no repository.
+SOURCE_ROOT = Path(__file__).resolve().parents[2]
+
+
+def _git(*args: str) -> str:
     try:
         out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"],
+            ["git", "-C", str(SOURCE_ROOT), *args],
             capture_output=True,
             text=True,
             timeout=5,
             check=False,
         )
     except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return out.stdout.strip() or "unknown"
+        return ""
+    return out.stdout.strip() if out.returncode == 0 else ""
+
+
+def git_commit() -> str:
+    """ikbench's own commit when it runs from a source checkout (``+dirty`` with uncommitted
+    changes to tracked files), else ``not a source checkout``: never the commit of the
+    directory it is run from."""
+    top = _git("rev-parse", "--show-toplevel")
+    own = (SOURCE_ROOT / "ikbench" / "__init__.py").is_file()
+    if not top or not own or Path(top).resolve() != SOURCE_ROOT:
+        return "not a source checkout"
+    commit = _git("rev-parse", "--short", "HEAD") or "unknown"
+    return commit + ("+dirty" if _git("status", "--porcelain", "--untracked-files=no") else "")
 
 
 def machine_description() -> str:
@@ -64,6 +87,7 @@ def run_metadata(**extra: Any) -> dict[str, Any]:
     return {
         "date_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "command": " ".join(["ikbench", *sys.argv[1:]]),
+        "ikbench_version": _version("ikbench"),
         "commit": git_commit(),
         "machine": machine_description(),
         "python": platform.python_version(),

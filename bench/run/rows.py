@@ -63,7 +63,7 @@ def build_row(
         "suite": job.suite or problem.family,
         "family": problem.family,
         "robot": problem.robot.name,
-        "dof": problem.robot.nq,
+        "dof": problem.robot.nv,
         "length_unit": problem.robot.length_unit,
         "n_levels": problem.n_levels,
         "n_targets": len(problem.targets),

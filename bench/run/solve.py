@@ -96,6 +96,10 @@ def checked_result(job: Job, result: Any, wall_time_s: float) -> Solve:
     if q.shape != (nq,):
         message = f"{who} returned q of shape {q.shape}, expected ({nq},)"
         return unfinished(job, Status.ERROR, message, wall_time_s)
+    if np.isfinite(q).all() and not job.problem.robot.is_configuration(q):
+        message = f"{who} returned a q that is not a configuration (a (cos, sin) pair or a "
+        message += "quaternion without unit norm)"
+        return unfinished(job, Status.ERROR, message, wall_time_s)
     if not isinstance(result.iterations, int | np.integer) or result.iterations < 0:
         message = f"{who} returned iterations={result.iterations!r}, not an int >= 0"
         return unfinished(job, Status.ERROR, message, wall_time_s)

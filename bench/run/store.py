@@ -70,21 +70,38 @@ class ResultStore:
         out_dir: Run directory (created if needed).
         resume: Keep the rows already stored (``--resume``); otherwise start empty.
         sync_interval_s: Longest time between two fsyncs, in seconds.
+        retry_errors: With ``resume``, drop the stored ``error`` rows, so that their solves
+            run again (``--retry-errors``).
 
     Raises:
         StoreError: ``resume`` and the directory has no store.
     """
 
-    def __init__(self, out_dir: Path, *, resume: bool = False, sync_interval_s: float = 1.0):
-        self.path = Path(out_dir) / STORE_NAME
-        if resume and not self.path.is_file():
-            raise StoreError(f"cannot resume: {self.path} does not exist")
+    def __init__(
+        self,
+        out_dir: Path,
+        *,
+        resume: bool = False,
+        sync_interval_s: float = 1.0,
+        retry_errors: bool = False,
+    ):
+        self.path = self.check(out_dir, resume=resume)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.rows: list[dict[str, Any]] = read_rows(self.path) if resume else []
+        if retry_errors:
+            self.rows = [row for row in self.rows if row.get("status") != "error"]
         self._rewrite()  # drops a truncated last line; empties the file for a fresh run
         self._file = self.path.open("a", encoding="utf-8")
         self._sync_interval = sync_interval_s
         self._last_sync = time.monotonic()
+
+    @staticmethod
+    def check(out_dir: Path, *, resume: bool) -> Path:
+        """The store's path in ``out_dir``; raises :class:`StoreError` if a resume finds none."""
+        path = Path(out_dir) / STORE_NAME
+        if resume and not path.is_file():
+            raise StoreError(f"cannot resume: {path} does not exist")
+        return path
 
     def _rewrite(self) -> None:
         text = "".join(json.dumps(row, default=_plain) + "\n" for row in self.rows)

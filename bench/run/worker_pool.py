@@ -4,19 +4,24 @@ Each worker is a :mod:`multiprocessing` process that receives one job at a time 
 runs :func:`ikbench.bench.run.solve.solve_one` (which times the solve alone) and sends the row back.
 The parent therefore always knows which solve each worker is running, so:
 
-- a worker that dies (segfault in a native solver, ``os._exit``) is recorded as an
-  ``error`` row against the solve it was running, and is replaced;
+- a worker that dies (segfault in a native solver, ``os._exit``, killed from outside as an
+  out-of-memory kill would) is replaced and its solve run once more on a fresh worker; only
+  a second death is recorded, as an ``error`` row against that solve (a solve that
+  succeeds on the retry says so in its message);
 - a solve that exceeds the time limit is recorded as a ``timeout`` row, its worker is
   killed and replaced, and the run goes on.
 
-Workers ignore SIGINT, so Ctrl-C reaches only the parent, which stops them.
+Workers ignore SIGINT, so Ctrl-C reaches only the parent, which stops them; a worker whose
+parent dies (even by SIGKILL) exits within half a second.
 """
 
 from __future__ import annotations
 
 import importlib
 import multiprocessing as mp
+import os
 import signal
+import threading
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -88,10 +93,22 @@ def exit_description(exitcode: int | None) -> str:
     return f"exit code {exitcode}"
 
 
-def _worker_main(conn: Connection, setup: WorkerSetup) -> None:
+PARENT_POLL_S = 0.5
+RETRY = object()  # a job re-queued after its worker died
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Exit this process as soon as ``parent`` is gone (a worker is re-parented then)."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
+
+
+def _worker_main(conn: Connection, setup: WorkerSetup, parent: int) -> None:
     """Worker loop: receive (index, job), send (index, row); ``None`` stops it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True).start()
     setup.apply()
     while True:
         try:
@@ -139,11 +156,15 @@ class WorkerPool:
         self.time_limit_s = time_limit_s
         self.setup = setup or WorkerSetup.from_parent()
         self._pool: list[_Worker] = []
+        self._retried: dict[int, str] = {}  # job index -> how its first worker died
 
     def _start_worker(self) -> _Worker:
         parent, child = self._context.Pipe()
         process = self._context.Process(
-            target=_worker_main, args=(child, self.setup), daemon=True, name="ikbench-worker"
+            target=_worker_main,
+            args=(child, self.setup, os.getpid()),
+            daemon=True,
+            name="ikbench-worker",
         )
         process.start()
         child.close()
@@ -173,6 +194,7 @@ class WorkerPool:
         """(job index, row, harness seconds from dispatch to row) per job, as they finish."""
         pending = list(enumerate(jobs))[::-1]
         remaining = len(jobs)
+        self._retried = {}
         try:
             self._pool = [self._start_worker() for _ in range(min(self.workers, len(jobs)))]
             for worker in self._pool:
@@ -213,23 +235,32 @@ class WorkerPool:
             if row is None:
                 continue
             finished = (worker.index, row, now - worker.started)
+            if row is RETRY:
+                pending.append((worker.index, worker.job))
             if worker.process.is_alive():
                 worker.job = None
             else:  # died or killed at the time limit: replace it
                 self._stop(worker, kill=True)
                 worker = self._pool[position] = self._start_worker()
-            yield finished
+            if row is not RETRY:
+                yield finished
             self._dispatch(worker, pending)
 
-    def _finished(self, worker: _Worker, ready: set[Any], now: float) -> dict[str, Any] | None:
-        """The row this worker produced, if it finished, died or ran out of time."""
+    def _finished(self, worker: _Worker, ready: set[Any], now: float) -> Any:
+        """The row this worker produced, if it finished, died or ran out of time; ``RETRY``
+        when it died for the first time on this job."""
         job, elapsed = worker.job, now - worker.started
         assert job is not None and worker.index is not None
         if worker.conn in ready:
             try:
-                return worker.conn.recv()[1]
+                row = worker.conn.recv()[1]
             except (EOFError, OSError):
                 pass  # died while sending: treated as a crash below
+            else:
+                if worker.index in self._retried:
+                    note = f"run again after its worker died ({self._retried[worker.index]})"
+                    row["message"] = f"{row['message']}; {note}" if row["message"] else note
+                return row
         elif worker.process.sentinel not in ready:
             if self.time_limit_s is not None and elapsed >= self.time_limit_s:
                 worker.process.kill()
@@ -238,7 +269,12 @@ class WorkerPool:
                 return unfinished(job, Status.TIMEOUT, message, elapsed).row
             return None
         worker.process.join(timeout=5)
+        death = exit_description(worker.process.exitcode)
+        if worker.index not in self._retried:
+            self._retried[worker.index] = death
+            return RETRY
         message = (
-            f"worker process died during the solve ({exit_description(worker.process.exitcode)})"
+            f"worker process died during the solve ({death}), also when run again after a "
+            f"first death ({self._retried[worker.index]})"
         )
         return unfinished(job, Status.ERROR, message, elapsed).row

@@ -38,6 +38,8 @@ _REVOLUTE_AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.
 _REVOLUTE_AXES["JointModelRZ"] = (0.0, 0.0, 1.0)
 _PRISMATIC_AXES = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0)}
 _PRISMATIC_AXES["JointModelPZ"] = (0.0, 0.0, 1.0)
+_CONTINUOUS_AXES = {"JointModelRUBX": (1.0, 0.0, 0.0), "JointModelRUBY": (0.0, 1.0, 0.0)}
+_CONTINUOUS_AXES["JointModelRUBZ"] = (0.0, 0.0, 1.0)
 
 
 class MujocoConversionError(IkBenchError, ValueError):
@@ -48,24 +50,33 @@ class MujocoConversionError(IkBenchError, ValueError):
 class MujocoRobot:
     """A compiled MuJoCo model of a robot and the index maps between the two models.
 
+    Every joint has one degree of freedom, so MuJoCo's ``qpos`` and ``qvel`` both have
+    Pinocchio's ``nv`` entries: a joint's angle (or slide) and its rate. A continuous joint's
+    (cos, sin) in q becomes its angle in ``qpos``.
+
     Attributes:
         model: The compiled ``MjModel`` (lengths in the robot's unit, angles in rad).
-        qpos_index: ``q_mujoco = q_pinocchio[qpos_index]``, shape (nq,).
-        pin_index: ``q_pinocchio = q_mujoco[pin_index]``, the inverse permutation.
+        qpos_index: ``qpos = x[qpos_index]``, x the chart coordinates of q (``nv``).
+        pin_index: ``v = qvel[pin_index]``, the inverse permutation.
         site_of_frame: Pinocchio frame name -> MuJoCo site name.
+        chart: The Pinocchio model, when q is not already its chart coordinates.
     """
 
     model: mujoco.MjModel
     qpos_index: np.ndarray
     pin_index: np.ndarray
     site_of_frame: dict[str, str]
+    chart: pin.Model | None = None
 
     def to_mujoco(self, q: np.ndarray) -> np.ndarray:
         """Pinocchio configuration -> MuJoCo ``qpos`` (rad or length unit)."""
-        return np.asarray(q, dtype=float)[self.qpos_index]
+        q = np.asarray(q, dtype=float)
+        if self.chart is not None:
+            q = pin.difference(self.chart, pin.neutral(self.chart), q)
+        return q[self.qpos_index]
 
     def to_pinocchio(self, v: np.ndarray) -> np.ndarray:
-        """MuJoCo ``qpos`` or ``qvel`` vector -> Pinocchio order."""
+        """MuJoCo ``qvel`` (or the ``qpos`` of a vector-space robot) -> Pinocchio order."""
         return np.asarray(v, dtype=float)[self.pin_index]
 
 
@@ -77,13 +88,17 @@ def _joint_kind(robot: Robot, joint_id: int) -> tuple[mujoco.mjtJoint, np.ndarra
         return mujoco.mjtJoint.mjJNT_HINGE, np.array(_REVOLUTE_AXES[kind])
     if kind in _PRISMATIC_AXES:
         return mujoco.mjtJoint.mjJNT_SLIDE, np.array(_PRISMATIC_AXES[kind])
+    if kind in _CONTINUOUS_AXES:
+        return mujoco.mjtJoint.mjJNT_HINGE, np.array(_CONTINUOUS_AXES[kind])
+    if kind == "JointModelRevoluteUnboundedUnaligned":
+        return mujoco.mjtJoint.mjJNT_HINGE, np.array(joint.extract().axis, dtype=float).ravel()
     if kind == "JointModelRevoluteUnaligned":
         return mujoco.mjtJoint.mjJNT_HINGE, np.array(joint.extract().axis, dtype=float).ravel()
     if kind == "JointModelPrismaticUnaligned":
         return mujoco.mjtJoint.mjJNT_SLIDE, np.array(joint.extract().axis, dtype=float).ravel()
     raise MujocoConversionError(
         f"robot {robot.name!r}: joint {name!r} of type {kind} has no MuJoCo equivalent "
-        "(only revolute and prismatic joints are converted)"
+        "(only revolute, continuous and prismatic joints are converted)"
     )
 
 
@@ -100,7 +115,7 @@ def build_spec(robot: Robot) -> mujoco.MjSpec:
     spec.compiler.degree = False  # radians everywhere (joint ranges)
     spec.compiler.autolimits = False
     bodies = {0: spec.worldbody}
-    lower, upper = robot.lower_limits, robot.upper_limits
+    lower, upper = robot.tangent_bounds  # clamped joints only: wrapping ones are unlimited
     for j in range(1, model.njoints):
         kind, axis = _joint_kind(robot, j)
         placement = model.jointPlacements[j]
@@ -115,11 +130,11 @@ def build_spec(robot: Robot) -> mujoco.MjSpec:
         joint.name = model.names[j]
         joint.type = kind
         joint.axis = axis
-        iq = model.idx_qs[j]
-        if np.isfinite(lower[iq]) and np.isfinite(upper[iq]):
+        iv = model.idx_vs[j]
+        if np.isfinite(lower[iv]) and np.isfinite(upper[iv]):
             joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-            joint.range = [lower[iq], upper[iq]]
-        elif np.isfinite(lower[iq]) or np.isfinite(upper[iq]):
+            joint.range = [lower[iv], upper[iv]]
+        elif np.isfinite(lower[iv]) or np.isfinite(upper[iv]):
             raise MujocoConversionError(
                 f"robot {robot.name!r}: joint {model.names[j]!r} has a one-sided limit, "
                 "which MuJoCo cannot express"
@@ -145,17 +160,18 @@ def _compile(robot: Robot) -> MujocoRobot:
     except Exception as exc:
         raise MujocoConversionError(f"robot {robot.name!r}: MuJoCo compile failed: {exc}") from exc
     model = robot.model
-    qpos_index = np.empty(model.nq, dtype=np.intp)
+    if mj_model.nq != model.nv or mj_model.nv != model.nv:
+        raise MujocoConversionError(
+            f"robot {robot.name!r}: MuJoCo has nq={mj_model.nq}, Pinocchio nv={model.nv}"
+        )
+    qpos_index = np.empty(model.nv, dtype=np.intp)
     for j in range(1, model.njoints):
         mj_joint = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, model.names[j])
-        qpos_index[mj_model.jnt_qposadr[mj_joint]] = model.idx_qs[j]
-    if mj_model.nq != model.nq or mj_model.nv != model.nv:
-        raise MujocoConversionError(
-            f"robot {robot.name!r}: MuJoCo has nq={mj_model.nq}, Pinocchio nq={model.nq}"
-        )
+        qpos_index[mj_model.jnt_qposadr[mj_joint]] = model.idx_vs[j]
     pin_index = np.argsort(qpos_index)
     sites = {frame.name: frame.name for frame in model.frames}
-    return MujocoRobot(mj_model, qpos_index, pin_index, sites)
+    chart = None if robot.is_vector_space else model
+    return MujocoRobot(mj_model, qpos_index, pin_index, sites, chart)
 
 
 _CACHE: weakref.WeakKeyDictionary[Robot, MujocoRobot] = weakref.WeakKeyDictionary()
