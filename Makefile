@@ -3,6 +3,8 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+# solve processes, one per core
+WORKERS ?= $(shell nproc 2>/dev/null || echo 2)
 
 .PHONY: bench test lint format benchmark reference clean
 
@@ -13,7 +15,7 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 bench: $(STAMP)  ## the default benchmark suite -> reports/latest/
-	$(BIN)/ikbench run
+	$(BIN)/ikbench run --workers $(WORKERS)
 
 test: $(STAMP)  ## lint, format check and the test suite (benchmarks run once each as smoke tests)
 	$(BIN)/ruff check .
@@ -21,7 +23,7 @@ test: $(STAMP)  ## lint, format check and the test suite (benchmarks run once ea
 	$(BIN)/python -m pytest
 
 reference: $(STAMP)  ## refresh the committed reference report: CSV, summary, HTML, run.json
-	$(BIN)/ikbench run --out reports/reference
+	$(BIN)/ikbench run --workers $(WORKERS) --out reports/reference
 
 benchmark: $(STAMP)  ## pytest-benchmark timing runs
 	$(BIN)/python -m pytest tests/benchmarks --benchmark-only

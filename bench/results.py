@@ -28,9 +28,10 @@ PARAM_PREFIX = "param_"
 # any other column are numbers where every one parses as a number, else text.
 _KINDS = (
     ("text", "problem_id|problem_hash|suite|family|robot|length_unit|method|method_label|"
-     r"status|method_status|message|versions|t\d+_frame"),
-    ("int", r"dof|n_levels|n_targets|seed|max_iter|iterations|t\d+_level"),
-    ("bool", "verified"),
+     r"status|method_status|message|versions|t\d+_frame|energy_ref_source_l\d+"),
+    ("int", r"dof|n_levels|n_targets|seed|max_iter|iterations|restarts|max_restarts|"
+     r"timing_runs|t\d+_level"),
+    ("bool", "verified|meets_ikbench_tol|meets_tracik_tol|negative_gap"),
     ("words", "tags|non_default_params"),
     ("ints", "stop_levels"),
     ("vector", r"q0_rad|q_final_rad|t\d+_target_mm|trace_energy_l\d+|posture_(q0|final)_mm"),
@@ -39,6 +40,9 @@ _KINDS = (
 )  # fmt: skip
 _KIND_PATTERNS = [(kind, re.compile(pattern)) for kind, pattern in _KINDS]
 
+# Columns measured by a clock: the only ones that may differ between two runs of a suite.
+TIMING_COLUMNS = ("wall_time_s", "time_per_iter_s", "time_to_success_s", "wall_time_spread_s")
+
 # Column order of the file, group by group: identity, stopping rule, method, outcome, each
 # level's columns, each target's columns, configurations and postures, traces, provenance;
 # columns of other kinds keep their order after these.
@@ -46,9 +50,12 @@ _COLUMN_GROUPS = (
     "problem_id problem_hash suite family robot dof length_unit n_levels n_targets tags seed",
     "stop_energy_tol stop_position_tol_mm stop_orientation_tol_deg stop_levels max_iter",
     "method method_label param_{name} non_default_params",
-    "status method_status verified message iterations wall_time_s time_per_iter_s "
-    "limit_violation q_dist_rad",
-    "energy_l{n} pos_err_mm_l{n} rot_err_deg_l{n} energy_ref_l{n} energy_gap_l{n}",
+    "status method_status verified meets_ikbench_tol meets_tracik_tol message iterations "
+    "wall_time_s time_per_iter_s restarts time_to_success_s budget_ms max_restarts "
+    "timing_runs wall_time_spread_s "
+    "limit_violation q_dist_rad negative_gap",
+    "energy_l{n} pos_err_mm_l{n} rot_err_deg_l{n} energy_ref_l{n} energy_gap_l{n} "
+    "energy_ref_source_l{n}",
     "t{n}_frame t{n}_target_mm t{n}_level t{n}_pos_err_mm t{n}_rot_err_deg",
     "q0_rad q_final_rad posture_parents posture_q0_mm posture_final_mm",
     "trace_energy_l{n}",
@@ -106,8 +113,16 @@ def ordered_columns(columns: Iterable[str]) -> list[str]:
     return sorted(columns, key=keys.__getitem__)
 
 
+def _kind(name: str) -> str | None:
+    return next((kind for kind, pattern in _KIND_PATTERNS if pattern.fullmatch(name)), None)
+
+
 def _write_csv(rows: Iterable[Mapping[str, Any]], target: Path | io.StringIO) -> None:
     frame = pd.DataFrame([dict(row) for row in rows])
+    for name in frame.columns:  # integers stay integers where some rows lack the column
+        values = frame[name]
+        if _kind(name) == "int" and values.dtype.kind == "f" and (values.dropna() % 1 == 0).all():
+            frame[name] = values.astype("Int64")
     frame[ordered_columns(frame.columns)].to_csv(target, index=False)
 
 
@@ -157,7 +172,7 @@ _CONVERT = {
 
 
 def _typed(name: str, column: pd.Series) -> pd.Series:
-    kind = next((kind for kind, pattern in _KIND_PATTERNS if pattern.fullmatch(name)), None)
+    kind = _kind(name)
     return _as_float(column) if kind is None else _CONVERT[kind](column)
 
 

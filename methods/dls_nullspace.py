@@ -61,6 +61,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve, lstsq, svd
 
+from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
 from ikbench.methods.framework.protocol import Method, Parameter
 from ikbench.methods.framework.weighted_levels import WeightedLevels, cap_step
@@ -115,6 +116,7 @@ class DlsNullspace(Method):
 
     name = "dls_nullspace"
     description = "damped least squares, null-space priority (Siciliano-Slotine 1991)"
+    capabilities = Capabilities(priorities="strict")
     parameters = {
         "variant": Parameter(
             "siciliano",

@@ -40,6 +40,7 @@ import qpsolvers
 from scipy.linalg import null_space
 from scipy.sparse import csc_matrix
 
+from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
 from ikbench.methods.framework.protocol import Method, Parameter
 from ikbench.methods.framework.weighted_levels import WeightedLevels
@@ -123,6 +124,7 @@ class Hqp(Method):
 
     name = "hqp"
     description = "strict lexicographic hierarchical QP, one cascade per iteration"
+    capabilities = Capabilities(priorities="strict", joint_limits="constraint")
     parameters = {
         "solver": Parameter("daqp", "QP solver used through qpsolvers", QP_SOLVERS),
         "damping_rule": Parameter(

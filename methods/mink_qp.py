@@ -32,6 +32,10 @@ A position-only target gets ``orientation_cost = 0`` and, at every iteration, th
 current rotation as its target rotation, so that the translational part of mink's SE(3)
 error is exactly the position error (rotated into the frame), with no rotation coupling.
 
+A free-flyer root is MuJoCo's free joint; mink's step (a MuJoCo ``qvel``, whose linear
+part is in the world frame) is applied as the Pinocchio step that reaches the same
+configuration as MuJoCo's own integration (``MujocoRobot.step_to_pinocchio``).
+
 Joint limits: ``mink.ConfigurationLimit`` (gain ``limit_gain``) when the robot has limits;
 none otherwise (e.g. ``paper9``). QP solver: ``solver`` through qpsolvers.
 """
@@ -43,6 +47,7 @@ from typing import Any
 import mink
 import numpy as np
 
+from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
 from ikbench.methods.framework.mujoco_model import mujoco_robot
 from ikbench.methods.framework.protocol import Method, MethodParameterError, Parameter
@@ -82,6 +87,7 @@ class MinkQp(Method):
 
     name = "mink"
     description = "mink QP differential IK on a MuJoCo copy of the robot"
+    capabilities = Capabilities(priorities="weighted", joint_limits="constraint")
     parameters = {
         "priority": Parameter(
             "weights",
@@ -153,6 +159,6 @@ class MinkQp(Method):
                 limits=limits,
                 constraints=constraints or None,
             )
-            return mj.to_pinocchio(velocity)
+            return mj.step_to_pinocchio(q, velocity)
 
         return iterate(problem, step, info={"damping": damping})

@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.damped_step import (
     DELTA_PARAMETER,
     DampedSpringStep,
@@ -81,6 +82,7 @@ class Multiplier(Method):
 
     name = "multiplier"
     description = "Sugihara's multiplier method with gain alpha (Eq. 31-32, 41)"
+    capabilities = Capabilities(priorities="strict")
     parameters = {
         "alpha": Parameter(
             0.4, "multiplier gain alpha of Eq. 41 (Eq. 32 is alpha = 1)", minimum=0.0

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.damped_step import (
     DELTA_PARAMETER,
     DampedSpringStep,
@@ -26,6 +27,7 @@ class Spring(Method):
 
     name = "spring"
     description = "virtual springs, Levenberg-Marquardt joint damping, no priorities (Table 1)"
+    capabilities = Capabilities(priorities="none")
     parameters = {
         "delta": DELTA_PARAMETER,
     }

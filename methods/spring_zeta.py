@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.damped_step import (
     DELTA_PARAMETER,
     DampedSpringStep,
@@ -121,6 +122,7 @@ class SpringZeta(Method):
 
     name = "spring_zeta"
     description = "proposed: virtual springs with zeta-shrunk low-priority springs (Eq. 33-34)"
+    capabilities = Capabilities(priorities="weighted")
     parameters = {
         "zeta0": Parameter(
             1.0, "initial spring scale zeta_0 of the lower levels (Eq. 34)", minimum=0.0

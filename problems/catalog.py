@@ -32,17 +32,22 @@ class FrameRoles:
         mid: A frame on the tool's chain (an elbow; paper9: the sixth link's centre).
         second_tool: The other hand of a two-armed robot, or None.
         torso: A frame between the base and both arms, or None.
+        left_foot: The left foot of a legged robot, or None.
+        right_foot: The right foot, or None.
     """
 
     tool: str
     mid: str
     second_tool: str | None = None
     torso: str | None = None
+    left_foot: str | None = None
+    right_foot: str | None = None
 
     @property
     def frames(self) -> tuple[str, ...]:
-        """Every role's frame: tool, second tool, torso, mid (the frames offered as targets)."""
-        return tuple(f for f in (self.tool, self.second_tool, self.torso, self.mid) if f)
+        """Every role's frame: tool, second tool, torso, mid, feet (offered as targets)."""
+        roles = (self.tool, self.second_tool, self.torso, self.mid, self.left_foot, self.right_foot)
+        return tuple(f for f in roles if f)
 
 
 @dataclass(frozen=True)
@@ -54,19 +59,23 @@ class CatalogRobot:
         description: One line for docs and listings.
         roles: Which frames the problem families put targets on.
         singular_q0_rad: A configuration where the 6-D Jacobian of ``roles.tool`` (position
-            rows divided by the reach) loses rank: the ``singular-start`` family's q0, rad.
+            rows divided by the reach) loses rank: the ``singular-start`` family's q0, rad
+            (None: the robot has none listed, and that family leaves it out).
         urdf: Path inside example-robot-data's ``robots`` directory, or None (built in code).
         locked_joints: URDF joints frozen at their neutral value.
         builder: Builds a robot that is not a URDF.
+        floating_base: Whether the URDF is rooted on a free flyer (a humanoid standing on its
+            feet); the fixed-base families leave such a robot out.
     """
 
     name: str
     description: str
     roles: FrameRoles
-    singular_q0_rad: tuple[float, ...]
+    singular_q0_rad: tuple[float, ...] | None
     urdf: str | None = None
     locked_joints: tuple[str, ...] = ()
     builder: Callable[[], Robot] | None = None
+    floating_base: bool = False
 
     def build(self) -> Robot:
         """A fresh :class:`Robot`; URDF robots get the package-relative source
@@ -82,6 +91,7 @@ class CatalogRobot:
             length_unit="m",
             locked_joints=self.locked_joints,
             source=f"{DISTRIBUTION}:{self.urdf}",
+            floating_base=self.floating_base,
         )
 
 
@@ -188,6 +198,22 @@ ROBOTS: dict[str, CatalogRobot] = {
             ),
             urdf="g1_description/urdf/g1_29dof_rev_1_0.urdf",
             locked_joints=G1_LEG_JOINTS,
+        ),
+        CatalogRobot(
+            "g1-floating",
+            "Unitree G1 whole body on a floating base: free flyer + 29 joints (legs, waist, "
+            "arms), metres",
+            FrameRoles(
+                tool="left_rubber_hand",
+                mid="left_elbow_link",
+                second_tool="right_rubber_hand",
+                torso="torso_link",
+                left_foot="left_ankle_roll_link",
+                right_foot="right_ankle_roll_link",
+            ),
+            None,
+            urdf="g1_description/urdf/g1_29dof_rev_1_0.urdf",
+            floating_base=True,
         ),
     )
 }

@@ -25,6 +25,10 @@ class Evaluation:
         limit_violation: Largest excursion beyond a joint limit, rad or length unit (0 if
             inside the limits or unlimited).
         q_distance: ||q - q0||_2 in the tangent space (``pin.difference``), rad.
+        target_position_axis_error: Largest position error component per target (world
+            x, y, z), robot length unit.
+        target_orientation_axis_error_rad: Largest component of the angle-axis orientation
+            error per target, rad (0 for position-only targets).
     """
 
     finite: bool
@@ -34,6 +38,8 @@ class Evaluation:
     target_orientation_error_deg: np.ndarray
     limit_violation: float
     q_distance: float
+    target_position_axis_error: np.ndarray
+    target_orientation_axis_error_rad: np.ndarray
 
     def level_max(self, errors: np.ndarray, target_level: np.ndarray, level: int) -> float:
         """Largest of ``errors`` over the targets of ``level``."""
@@ -47,8 +53,8 @@ def evaluate(problem: Problem, q: np.ndarray) -> Evaluation:
     n_targets = len(problem.targets)
     if q.shape != (problem.robot.nq,) or not np.all(np.isfinite(q)):
         nan_levels = np.full(problem.n_levels, np.nan)
-        nan_targets = np.full(n_targets, np.nan)
-        return Evaluation(False, False, nan_levels, nan_targets, nan_targets, math.nan, math.nan)
+        nan = np.full(n_targets, np.nan)
+        return Evaluation(False, False, nan_levels, nan, nan, math.nan, math.nan, nan, nan)
     stack = TaskStack(problem)
     stack.update(q)
     level_energy = stack.level_energy()
@@ -65,4 +71,10 @@ def evaluate(problem: Problem, q: np.ndarray) -> Evaluation:
         target_orientation_error_deg=np.degrees(orientation_rad),
         limit_violation=violation,
         q_distance=float(np.linalg.norm(robot.difference(problem.q0, q))),
+        target_position_axis_error=np.array(
+            [np.abs(stack.e[s : s + 3]).max() for s in stack.row_start]
+        ),
+        target_orientation_axis_error_rad=np.array(
+            [np.abs(stack.e[s + 3 : s + t.n_rows]).max(initial=0.0) for s, t in stack.rows()]
+        ),
     )

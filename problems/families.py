@@ -10,8 +10,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
 from ikbench.problems.catalog import CatalogRobot
-from ikbench.problems.generation import Family, TaskSpec
+from ikbench.problems.generation import Draw, Family, TaskSpec, random_configuration
 from ikbench.problems.problem import Problem
 from ikbench.problems.robot import Robot
 
@@ -51,6 +53,9 @@ class Reachable(Family):
 
 class SingularStart(Reachable):
     """The reachable layout from the robot's singular configuration."""
+
+    def applies_to(self, entry: CatalogRobot) -> bool:
+        return super().applies_to(entry) and entry.singular_q0_rad is not None
 
     name = "singular-start"
     description = (
@@ -120,9 +125,86 @@ class Multilevel(Family):
         return (TaskSpec(r.tool, 0, False), TaskSpec(r.mid, 1, False), conflicting)
 
 
+class Pose(Family):
+    """TRAC-IK's benchmark: one full-pose target on the tool frame from the FK of a random
+    configuration, q0 at the middle of the joint ranges, success at TRAC-IK's tolerance
+    (1e-5 m and rad; ikbench's 0.1 mm / 0.01 deg is recorded too), 100 updates per start."""
+
+    name = "pose"
+    description = (
+        "TRAC-IK's protocol: a random reachable tool pose, q0 mid-range, rule 1e-5 m and rad"
+    )
+    q0 = "mid"
+    tolerance = "tracik"
+    counts = {"quick": 4, "standard": 200, "full": 1000}
+    # a start gives up after 100 updates, so that restarts can use a budget: 95 % of the
+    # verified single starts of every method but multiplier took <= 65 (Panda and UR5)
+    max_iter = 100
+
+    def layout(self, entry: CatalogRobot, robot: Robot) -> tuple[TaskSpec, ...]:
+        return (TaskSpec(entry.roles.tool, 0, True),)
+
+
+class PoseRandomStart(Pose):
+    """The pose protocol from a random q0."""
+
+    name = "pose-random-start"
+    description = "as 'pose', q0 a random configuration"
+    q0 = "random"
+    counts = Family.counts
+
+
+class WholeBody(Family):
+    """What mink, pink and placo users solve: a humanoid standing on its floating base keeps
+    both feet in full pose (level 0) while its hands (level 1) and torso (level 2) reach
+    poses of a configuration with random waist and arms (legs and base at neutral, so the
+    feet stay where they stand), from the neutral standing configuration, joint limits on."""
+
+    name = "whole-body"
+    description = (
+        "floating-base humanoid standing at neutral: feet in full pose (level 0), hands (1), "
+        "torso (2) from random waist and arms; rule on all levels"
+    )
+    q0 = "neutral"
+
+    def applies_to(self, entry: CatalogRobot) -> bool:
+        return entry.floating_base and entry.roles.left_foot is not None
+
+    def draw(self, entry: CatalogRobot) -> Draw:
+        feet = (entry.roles.left_foot, entry.roles.right_foot)
+
+        def arms_and_waist(robot: Robot, rng: np.random.Generator) -> np.ndarray:
+            x = robot.coordinates(random_configuration(robot, rng))
+            for frame in feet:
+                joint = robot.model.frames[robot.frame_id(frame)].parentJoint
+                while joint > 0:  # the leg, up to and including the free flyer: neutral
+                    j = robot.model.joints[joint]
+                    x[j.idx_v : j.idx_v + j.nv] = 0.0
+                    joint = robot.model.parents[joint]
+            return robot.configuration(x)
+
+        return arms_and_waist
+
+    def layout(self, entry: CatalogRobot, robot: Robot) -> tuple[TaskSpec, ...]:
+        r = entry.roles
+        assert r.left_foot and r.right_foot and r.second_tool and r.torso
+        feet = (TaskSpec(r.left_foot, 0, True), TaskSpec(r.right_foot, 0, True))
+        hands = (TaskSpec(r.tool, 1, True), TaskSpec(r.second_tool, 1, True))
+        return (*feet, *hands, TaskSpec(r.torso, 2, True))
+
+
 FAMILIES: dict[str, Family] = {
     family.name: family
-    for family in (Reachable(), Conflict(), Unreachable(), SingularStart(), Multilevel())
+    for family in (
+        Reachable(),
+        Conflict(),
+        Unreachable(),
+        SingularStart(),
+        Multilevel(),
+        Pose(),
+        PoseRandomStart(),
+        WholeBody(),
+    )
 }
 
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
@@ -102,6 +102,16 @@ def random_configuration(robot: Robot, rng: np.random.Generator) -> np.ndarray:
     return robot.configuration(lower + (upper - lower) * rng.random(robot.nv))
 
 
+def mid_configuration(robot: Robot) -> np.ndarray:
+    """The middle of every joint's range (0 where a joint has no finite range): TRAC-IK's
+    seed."""
+    x = np.zeros(robot.nv)
+    b = robot.bounds
+    bounded = np.isfinite(b.lower) & np.isfinite(b.upper)
+    x[b.v_index[bounded]] = 0.5 * (b.lower[bounded] + b.upper[bounded])
+    return robot.configuration(x)
+
+
 def frame_poses(robot: Robot, q: np.ndarray) -> dict[str, pin.SE3]:
     """World placement of every frame at ``q`` (Pinocchio FK), keyed by frame name."""
     data = robot.model.createData()
@@ -126,18 +136,24 @@ def _is_certified(robot: Robot, layout: Sequence[TaskSpec], a: dict, b: dict) ->
     return True
 
 
+Draw = Callable[[Robot, np.random.Generator], np.ndarray]
+
+
 def draw_configurations(
-    robot: Robot, layout: Sequence[TaskSpec], rng: np.random.Generator
+    robot: Robot,
+    layout: Sequence[TaskSpec],
+    rng: np.random.Generator,
+    draw: Draw = random_configuration,
 ) -> tuple[np.ndarray, np.ndarray | None]:
-    """Configurations ``a`` and (if the layout uses it) ``b``, rad.
+    """Configurations ``a`` and (if the layout uses it) ``b``, rad, drawn by ``draw``.
 
     With ``b`` targets, both are redrawn until the conflict certificate holds (at most
     MAX_DRAWS pairs).
     """
     if not any(spec.source == "b" for spec in layout):
-        return random_configuration(robot, rng), None
+        return draw(robot, rng), None
     for _ in range(MAX_DRAWS):
-        qa, qb = random_configuration(robot, rng), random_configuration(robot, rng)
+        qa, qb = draw(robot, rng), draw(robot, rng)
         if _is_certified(robot, layout, frame_poses(robot, qa), frame_poses(robot, qb)):
             return qa, qb
     raise RuntimeError(f"{robot.name}: no certified conflict in {MAX_DRAWS} draws")
@@ -150,11 +166,14 @@ def _beyond_reach(robot: Robot, frame: str, pose: pin.SE3, rng: np.random.Genera
 
 
 def layout_targets(
-    robot: Robot, layout: Sequence[TaskSpec], rng: np.random.Generator
+    robot: Robot,
+    layout: Sequence[TaskSpec],
+    rng: np.random.Generator,
+    draw: Draw = random_configuration,
 ) -> tuple[Target, ...]:
     """Targets of ``layout``: Eq. 36 springs for full poses, Eq. 37 for positions."""
     rules = spring_rules(robot.reach)
-    qa, qb = draw_configurations(robot, layout, rng)
+    qa, qb = draw_configurations(robot, layout, rng, draw)
     a = frame_poses(robot, qa)
     b = frame_poses(robot, qb) if qb is not None else {}
     targets = []
@@ -199,55 +218,73 @@ class Family:
     Attributes:
         name: Family name (also the suite name).
         description: One line for listings.
-        q0: ``"random"`` (an independent random configuration) or ``"singular"`` (the
-            robot's :attr:`CatalogRobot.singular_q0_rad`).
+        q0: ``"random"`` (an independent random configuration), ``"singular"`` (the
+            robot's :attr:`CatalogRobot.singular_q0_rad`), ``"neutral"``, or ``"mid"`` (the
+            middle of the range of every joint, 0 for unlimited joints: TRAC-IK's seed).
+        tolerance: ``"ikbench"`` (0.1 mm, 0.01 deg) or ``"tracik"`` (TRAC-IK's 1e-5 m and
+            rad) on the targets of the rule's levels.
         rule_levels: Levels the stopping rule applies to; ``None`` means all levels.
         max_iter: Cap on configuration updates.
         tags: Tags added to every problem.
+        counts: Problems per robot in each run size (``quick``, ``standard``, ``full``).
     """
 
     name: ClassVar[str]
     description: ClassVar[str]
-    q0: ClassVar[Literal["random", "singular"]] = "random"
+    q0: ClassVar[Literal["random", "singular", "neutral", "mid"]] = "random"
+    tolerance: ClassVar[Literal["ikbench", "tracik"]] = "ikbench"
     rule_levels: ClassVar[tuple[int, ...] | None] = None
     max_iter: ClassVar[int] = 500
     tags: ClassVar[tuple[str, ...]] = ()
+    counts: ClassVar[dict[str, int]] = {"quick": 4, "standard": 25, "full": 200}
 
     def layout(self, entry: CatalogRobot, robot: Robot) -> tuple[TaskSpec, ...]:
         """The targets this family puts on ``robot`` (frames named by ``entry.roles``)."""
         raise NotImplementedError
 
+    def applies_to(self, entry: CatalogRobot) -> bool:
+        """Whether the family puts problems on this robot (default: every fixed-base one)."""
+        return not entry.floating_base
+
+    def draw(self, entry: CatalogRobot) -> Draw:
+        """How the configurations the targets come from are drawn (default: uniformly)."""
+        return random_configuration
+
     @property
     def robots(self) -> tuple[str, ...]:
         """The built-in robots the family applies to, in catalog order."""
-        return tuple(ROBOTS)
+        return tuple(name for name, entry in ROBOTS.items() if self.applies_to(entry))
 
     def witness(self, robot_name: str, index: int, seed: int) -> np.ndarray:
         """Configuration ``a`` of problem ``index``: its ``source="a"`` targets are its FK."""
         rng = problem_rng(self.name, robot_name, index, seed)
         robot = get_robot(robot_name)
-        return draw_configurations(robot, self.layout(ROBOTS[robot_name], robot), rng)[0]
+        entry = ROBOTS[robot_name]
+        return draw_configurations(robot, self.layout(entry, robot), rng, self.draw(entry))[0]
 
     def problem(self, robot_name: str, index: int, seed: int) -> Problem:
         """Problem ``index`` of ``robot_name`` from ``seed``."""
         robot, entry = get_robot(robot_name), ROBOTS[robot_name]
         rng = problem_rng(self.name, robot_name, index, seed)
         layout = self.layout(entry, robot)
-        targets = layout_targets(robot, layout, rng)
+        targets = layout_targets(robot, layout, rng, self.draw(entry))
         n_levels = 1 + max(t.level for t in targets)
-        q0 = (
-            random_configuration(robot, rng)
-            if self.q0 == "random"
-            else np.array(entry.singular_q0_rad, dtype=float)
-        )
+        if self.q0 == "random":
+            q0 = random_configuration(robot, rng)
+        elif self.q0 == "mid":
+            q0 = mid_configuration(robot)
+        elif self.q0 == "neutral":
+            q0 = pin.neutral(robot.model)
+        else:
+            q0 = np.array(entry.singular_q0_rad, dtype=float)
+        levels = self.rule_levels or range(n_levels)
+        rule = StoppingRule.tracik if self.tolerance == "tracik" else StoppingRule.tolerances
         return Problem(
             id=f"{self.name}/{robot_name}/{index:03d}",
             robot=robot,
             targets=targets,
             q0=_round(q0),
-            stopping=StoppingRule.tolerances(
-                robot.mm_per_unit, self.rule_levels or range(n_levels)
-            ),
+            stopping=rule(robot.mm_per_unit, levels),
             max_iter=self.max_iter,
             damping=spring_rules(robot.reach).delta,
             family=self.name,
@@ -260,9 +297,12 @@ class Family:
     def generate(
         self, count: int, seed: int | None = None, robots: Sequence[str] | None = None
     ) -> list[Problem]:
-        """``count`` problems spread round robin over ``robots`` (default: :attr:`robots`)."""
+        """``count`` problems spread round robin over ``robots`` (default: :attr:`robots`;
+        robots the family does not apply to are left out)."""
         if count < 0:
             raise ValueError(f"count must be >= 0, got {count}")
         seed = DEFAULT_SEED if seed is None else seed
-        robots = tuple(robots or self.robots)
+        robots = tuple(r for r in robots or self.robots if r in self.robots)
+        if not robots:
+            return []
         return [self.problem(robots[i % len(robots)], i // len(robots), seed) for i in range(count)]

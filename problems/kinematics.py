@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 
 from ikbench.problems.problem import Problem
+from ikbench.problems.target import Target
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -110,6 +111,10 @@ class TaskStack:
         """
         np.multiply(self.e, self.e, out=self._squared)
         return np.dot(self._squared, self._half_spring_by_level)
+
+    def rows(self) -> list[tuple[int, Target]]:
+        """(first row, target) of every target."""
+        return list(zip(self.row_start, self.targets, strict=True))
 
     def target_errors(self) -> tuple[np.ndarray, np.ndarray]:
         """Position error norm (length unit) and orientation error angle (rad) per target."""

@@ -52,7 +52,7 @@ from ikbench.problems.generation import sampling_bounds
 from ikbench.problems.kinematics import TaskStack
 from ikbench.problems.problem import Problem
 
-ALGORITHM_VERSION = 1
+ALGORITHM_VERSION = 2  # 2: higher levels at 0 held by residual equalities
 CACHE_ENV = "IKBENCH_CACHE"
 SLACK_MM = 1e-3  # absolute slack on higher levels, as a length: 1 um
 SLACK_REL = 1e-6  # relative slack on higher levels
@@ -169,7 +169,8 @@ def _starts(
     return starts
 
 
-def _slack(problem: Problem, level: int, optimum: float) -> float:
+def level_slack(problem: Problem, level: int, optimum: float) -> float:
+    """The slack of a level with optimum V* (energy unit): 1e-6 V* + 1/2 sum(kf) (1 um)^2."""
     kf = sum(t.kf for t in problem.targets_at(level))
     length = SLACK_MM / problem.robot.mm_per_unit
     return SLACK_REL * optimum + 0.5 * kf * length**2
@@ -230,6 +231,45 @@ def _prioritized_least_squares(
     return q
 
 
+def _moving_rows(energies: _Energies, level: int, x: np.ndarray) -> np.ndarray:
+    """The residual rows of ``level`` that some joint moves at x (a planar robot's
+    out-of-plane rows do not: as equalities they would make SLSQP's problem singular)."""
+    jac = energies.residual_jac(x, level)
+    norms = np.abs(jac).max(axis=1)
+    return norms > 1e-12 * max(float(norms.max(initial=0.0)), 1e-300)
+
+
+def _higher_level_constraints(
+    energies: _Energies, problem: Problem, level: int, optimum: Sequence[float], x0: np.ndarray
+) -> list[dict]:
+    """SLSQP constraints holding every level j < ``level`` at its optimum: a level whose
+    optimum is within its slack of 0 as equalities on its residual (``sqrt(k) e_j = 0``,
+    well posed where an energy bound is not: the energy's gradient vanishes at its zero;
+    rows no joint moves at x0 are left out), any other as ``V_j <= V_j* + slack_j``
+    (scaled by the slack)."""
+    constraints = []
+    for j in range(level):
+        slack = level_slack(problem, j, optimum[j])
+        if optimum[j] <= slack:
+            rows = _moving_rows(energies, j, x0)
+            constraints.append(
+                {
+                    "type": "eq",
+                    "fun": lambda q, j=j, rows=rows: energies.residual(q, j)[rows],
+                    "jac": lambda q, j=j, rows=rows: energies.residual_jac(q, j)[rows],
+                }
+            )
+            continue
+        constraints.append(
+            {
+                "type": "ineq",
+                "fun": lambda q, j=j, s=slack: (optimum[j] + s - energies.energy(q, j)) / s,
+                "jac": lambda q, j=j, s=slack: -energies.gradient(q, j) / s,
+            }
+        )
+    return constraints
+
+
 def _polish(
     energies: _Energies,
     problem: Problem,
@@ -238,26 +278,18 @@ def _polish(
     x0: np.ndarray,
     max_iter: int,
 ) -> np.ndarray:
-    """SLSQP: min V_level s.t. V_j <= V_j* + slack_j (j < level), from ``x0``."""
+    """SLSQP: min V_level with every higher level held at its optimum, from ``x0``."""
     lower, upper = _bounds(problem)
-    scale = [max(_slack(problem, j, 0.0), 1e-300) for j in range(level + 1)]
-    constraints = [
-        {
-            "type": "ineq",
-            "fun": lambda q, j=j: (
-                (optimum[j] + _slack(problem, j, optimum[j]) - energies.energy(q, j)) / scale[j]
-            ),
-            "jac": lambda q, j=j: -energies.gradient(q, j) / scale[j],
-        }
-        for j in range(level)
-    ]
+    x0 = np.clip(x0, lower, upper)
+    # SLSQP's ftol is absolute: scale the objective to about 1 at the start
+    scale = max(energies.energy(x0, level), level_slack(problem, level, 0.0), 1e-300)
     result = minimize(
-        lambda q: energies.energy(q, level) / scale[level],
+        lambda q: energies.energy(q, level) / scale,
         x0,
-        jac=lambda q: energies.gradient(q, level) / scale[level],
+        jac=lambda q: energies.gradient(q, level) / scale,
         method="SLSQP",
         bounds=list(zip(lower, upper, strict=True)),
-        constraints=constraints,
+        constraints=_higher_level_constraints(energies, problem, level, optimum, x0),
         options={"maxiter": max_iter, "ftol": 1e-12},
     )
     return result.x
@@ -285,7 +317,7 @@ def _feasible(
 ) -> bool:
     """Whether every level j < len(optimum) is within twice its slack of V_j*."""
     return all(
-        energies.energy(q, j) <= value + 2 * _slack(problem, j, value)
+        energies.energy(q, j) <= value + 2 * level_slack(problem, j, value)
         for j, value in enumerate(optimum)
     )
 
@@ -421,3 +453,114 @@ def with_reference(
     if merged == known:
         return problem
     return dataclasses.replace(problem, reference_level_energy=merged)
+
+
+KNOWN_SOURCE = "known"
+SCIPY_SOURCE = "scipy"
+POLISHED_PREFIX = "polished:"
+
+
+@dataclass(frozen=True)
+class BestKnown:
+    """The best known energy of each level: the problem's own optimum where it has one,
+    else the lower of the SciPy reference and the polished finals of the benchmarked
+    methods.
+
+    Attributes:
+        level_energy: V_l* of each level, energy unit; None where unknown.
+        source: Where each came from: ``known`` (by construction or analytic), ``scipy``
+            (:func:`solve_reference`), ``polished:LABEL`` (LABEL's final configuration,
+            polished by the reference solver), or ``""`` where unknown.
+        polished: Number of final configurations polished.
+    """
+
+    level_energy: tuple[float | None, ...]
+    source: tuple[str, ...]
+    polished: int
+
+
+def _distinct(finals: Sequence[tuple[str, np.ndarray]]) -> list[tuple[str, np.ndarray]]:
+    """Finals without repeats (the first label of configurations equal to 1e-9 rad)."""
+    kept: list[tuple[str, np.ndarray]] = []
+    for label, x in finals:
+        if np.all(np.isfinite(x)) and not any(np.allclose(x, y, atol=1e-9) for _, y in kept):
+            kept.append((label, x))
+    return kept
+
+
+def _attain(
+    energies: _Energies,
+    problem: Problem,
+    level: int,
+    optimum: Sequence[float],
+    x: np.ndarray,
+    max_iter: int,
+) -> np.ndarray:
+    """``x`` polished on ``level`` under the higher levels' optima (level 0: least squares)."""
+    if level == 0:
+        return _solve_level0(energies, problem, [x], max_iter)[0]
+    return _polish(energies, problem, level, optimum, x, max_iter)
+
+
+def best_known(
+    problem: Problem,
+    finals: Sequence[tuple[str, np.ndarray]],
+    settings: ReferenceSettings | None = None,
+    *,
+    use_cache: bool = True,
+) -> BestKnown:
+    """The best known optimum of each level of ``problem`` (see :class:`BestKnown`).
+
+    Level by level, each final configuration (label, q) is polished by the reference solver
+    on that level under the optima found so far (SLSQP; least squares on level 0), and
+    kept while it stays within twice the slack of every higher level; a level's best known
+    energy is the lowest of the SciPy reference's (valid while no polished final improved a
+    higher level by more than its slack) and the kept finals'. Known optima are kept as
+    they are. Only the levels the problem does not know cost a solve.
+
+    Args:
+        problem: The problem (``reference_level_energy``: the optima known by construction).
+        finals: Labelled final configurations (q, rad) of verified solves.
+        settings: Reference solver settings (the SciPy part is cached, as
+            :func:`reference_for`).
+        use_cache: Read and write the SciPy reference's cache.
+    """
+    settings = settings or ReferenceSettings()
+    known = problem.reference_level_energy or (None,) * problem.n_levels
+    if not needs_reference(problem):
+        return BestKnown(tuple(known), (KNOWN_SOURCE,) * problem.n_levels, 0)
+    scipy = reference_for(problem, settings, use_cache=use_cache).level_energy
+    energies = _Energies(problem)
+    robot = problem.robot
+    pool = _distinct([(label, robot.coordinates(np.asarray(q))) for label, q in finals])
+    polished = len(pool)
+    optimum: list[float] = []
+    source: list[str] = []
+    scipy_valid = True
+    last_unknown = max(level for level, value in enumerate(known) if value is None)
+    for level in range(problem.n_levels):
+        if level > last_unknown:  # known from here on: nothing to polish
+            optimum.append(float(known[level]))
+            source.append(KNOWN_SOURCE)
+            continue
+        pool = [(label, _attain(energies, problem, level, optimum, x, settings.max_iter))
+                for label, x in pool]  # fmt: skip
+        pool = [(label, x) for label, x in pool if _feasible(energies, problem, x, optimum)]
+        values = [energies.energy(x, level) for _, x in pool]
+        if known[level] is not None:
+            best, origin = float(known[level]), KNOWN_SOURCE
+        elif scipy_valid and scipy[level] is not None:
+            best, origin = float(scipy[level]), SCIPY_SOURCE
+        else:
+            best, origin = math.inf, ""
+        if known[level] is None and values and min(values) < best:
+            i = int(np.argmin(values))
+            if best < math.inf and min(values) < best - level_slack(problem, level, best):
+                scipy_valid = False  # SciPy's lower levels were solved under a looser bound
+            best, origin = values[i], POLISHED_PREFIX + pool[i][0]
+        if best == math.inf:
+            break
+        optimum.append(best)
+        source.append(origin)
+    found = tuple(optimum) + (None,) * (problem.n_levels - len(optimum))
+    return BestKnown(found, tuple(source) + ("",) * (problem.n_levels - len(source)), polished)

@@ -25,6 +25,7 @@ class Status(StrEnum):
     ERROR = "error"
     TIMEOUT = "timeout"
     UNVERIFIED = "unverified"  # the method claimed convergence; the evaluator disagreed
+    NOT_APPLICABLE = "not_applicable"  # outside the method's declared capabilities: not run
 
 
 @dataclass

@@ -149,6 +149,11 @@ class Robot:
         )
 
     @property
+    def has_floating_base(self) -> bool:
+        """Whether the root joint is a free flyer."""
+        return self.model.njoints > 1 and self.model.joints[1].shortname() == "JointModelFreeFlyer"
+
+    @property
     def mm_per_unit(self) -> float:
         """Millimetres in one length unit of this robot (1 for mm, 1000 for m)."""
         return MM_PER_UNIT[self.length_unit]
@@ -247,7 +252,7 @@ class Robot:
         """What defines the model beyond its name and source, for a problem's hash: joints
         locked off neutral, extra frames, wrapping joints ("" when there are none)."""
         moved = tuple((j, v) for j, v in self.locked_joints if v)
-        parts = (moved, self.extra_frames, self.wrap_joints)
+        parts = (moved, self.extra_frames, self.wrap_joints, self.has_floating_base)
         return repr(parts) if any(parts) else ""
 
     @classmethod
@@ -263,6 +268,7 @@ class Robot:
         extra_frames: Sequence[ExtraFrame] = (),
         wrap_joints: Sequence[str] = (),
         source: str | None = None,
+        floating_base: bool = False,
     ) -> Robot:
         """Load a fixed-base robot from a URDF file (kinematics only, no meshes).
 
@@ -278,6 +284,8 @@ class Robot:
             extra_frames: Frames to add, e.g. a tool centre point.
             wrap_joints: Joints that wrap modulo 2 pi instead of clamping.
             source: Recorded as :attr:`source` (default: the path).
+            floating_base: Root the model on a free flyer (position and unit quaternion in
+                q, six degrees of freedom) instead of fixing it to the world.
 
         Raises:
             ProblemDefinitionError: the file is missing or not a valid URDF (the message
@@ -287,7 +295,7 @@ class Robot:
         path = Path(path)
         if not path.is_file():
             raise ProblemDefinitionError("robot.urdf", f"no such file: {path}")
-        model = _parse_urdf(path)
+        model = _parse_urdf(path, floating_base)
         locked = dict(locked_joints) if isinstance(locked_joints, Mapping) else {}
         locked |= {j: None for j in locked_joints if j not in locked}
         model = _lock(model, locked)
@@ -329,9 +337,11 @@ def _stderr_captured():
             lines += sink.read().decode(errors="replace").splitlines()
 
 
-def _parse_urdf(path: Path) -> pin.Model:
+def _parse_urdf(path: Path, floating_base: bool = False) -> pin.Model:
     with _stderr_captured() as messages:
         try:
+            if floating_base:
+                return pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
             return pin.buildModelFromUrdf(str(path))
         except (ValueError, RuntimeError) as exc:
             failure = exc

@@ -12,6 +12,9 @@ from ikbench.problems.exceptions import ProblemDefinitionError
 
 POSITION_TOL_MM = 0.1  # the tolerance rule: every target within 0.1 mm ...
 ORIENTATION_TOL_DEG = 0.01  # ... and 0.01 deg
+# TRAC-IK's success test (its README's benchmark): every component of the pose error within
+# 1e-5, in metres and rad.
+TRACIK_AXIS_TOL = 1e-5
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,16 @@ class StoppingRule:
         return cls(
             position_tol=POSITION_TOL_MM / mm_per_unit,
             orientation_tol_deg=ORIENTATION_TOL_DEG,
+            levels=tuple(levels),
+        )
+
+    @classmethod
+    def tracik(cls, mm_per_unit: float, levels: Iterable[int] = (0,)) -> StoppingRule:
+        """TRAC-IK's 1e-5 m and 1e-5 rad, on the error norms: a rule at least as strict as
+        TRAC-IK's own per-component test, for the targets of ``levels``."""
+        return cls(
+            position_tol=TRACIK_AXIS_TOL * 1000.0 / mm_per_unit,
+            orientation_tol_deg=math.degrees(TRACIK_AXIS_TOL),
             levels=tuple(levels),
         )
 

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 from ikbench.problems.exceptions import UnknownSuiteError
 from ikbench.problems.families import FAMILIES, Family
 from ikbench.problems.paper import paper_problems
 from ikbench.problems.problem import Problem
+
+SIZES = ("quick", "standard", "full")
+DEFAULT_SIZE = "standard"
+Builder = Callable[[int | None, int | None, Sequence[str] | None], list[Problem]]
 
 
 @dataclass(frozen=True)
@@ -17,37 +21,45 @@ class Suite:
 
     Attributes:
         name: Suite name.
-        build: ``build(count, seed) -> problems``; fixed suites ignore both arguments.
+        build: ``build(count, seed, robots) -> problems``: ``count`` problems per robot (None:
+            the size's count), from ``seed``, on ``robots`` (None: all it applies to); a fixed
+            suite ignores count and seed.
         description: One line for ``ikbench list``.
-        default_count: Problems generated when ``--count`` is not given.
+        counts: Problems per robot in each run size; None for a fixed suite.
         record_traces: Whether result rows keep each solve's per-iteration energies and its
             initial and final posture (for figures of individual solves).
     """
 
     name: str
-    build: Callable[[int | None, int | None], list[Problem]]
+    build: Builder
     description: str
-    default_count: int | None = None
+    counts: Mapping[str, int] | None = None
     record_traces: bool = False
 
-
-PROBLEMS_PER_ROBOT = 4  # default sample: keeps ``ikbench run`` well under 5 minutes on 2 cores
+    @property
+    def generated(self) -> bool:
+        """Whether ``--count`` and ``--seed`` apply."""
+        return self.counts is not None
 
 
 def _family_suite(family: Family) -> Suite:
-    default_count = PROBLEMS_PER_ROBOT * len(family.robots)
-
-    def build(count: int | None, seed: int | None) -> list[Problem]:
-        return family.generate(default_count if count is None else count, seed)
+    def build(count: int | None, seed: int | None, robots: Sequence[str] | None) -> list[Problem]:
+        chosen = [r for r in robots or family.robots if r in family.robots]
+        per_robot = family.counts[DEFAULT_SIZE] if count is None else count
+        return family.generate(per_robot * len(chosen), seed, chosen)
 
     description = f"{family.description} ({', '.join(family.robots)})"
-    return Suite(family.name, build, description, default_count)
+    return Suite(family.name, build, description, family.counts)
+
+
+def _paper(count: int | None, seed: int | None, robots: Sequence[str] | None) -> list[Problem]:
+    return [p for p in paper_problems() if robots is None or p.robot.name in robots]
 
 
 SUITES: dict[str, Suite] = {
     "paper": Suite(
         "paper",
-        lambda count, seed: paper_problems(),
+        _paper,
         "Section 6 of the paper: Tests 1-4 and the singular test on paper9 (mm)",
         record_traces=True,
     ),
@@ -67,6 +79,16 @@ def get_suite(name: str) -> Suite:
         ) from None
 
 
-def build_suite(name: str, count: int | None = None, seed: int | None = None) -> list[Problem]:
-    """Problems of suite ``name``; the same (count, seed) gives identical problems."""
-    return get_suite(name).build(count, seed)
+def build_suite(
+    name: str,
+    count: int | None = None,
+    seed: int | None = None,
+    robots: Sequence[str] | None = None,
+    size: str = DEFAULT_SIZE,
+) -> list[Problem]:
+    """Problems of suite ``name``: ``count`` per robot (default: the ``size``'s count) from
+    ``seed``, on ``robots``; the same arguments give identical problems."""
+    suite = get_suite(name)
+    if count is None and suite.counts is not None:
+        count = suite.counts[size]
+    return suite.build(count, seed, robots)

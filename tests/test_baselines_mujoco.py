@@ -14,7 +14,7 @@ from ikbench.problems.generation import random_configuration
 TOL = 1e-9
 N_CONFIGURATIONS = 5
 KINOVA = "kinova_description/robots/kinova.urdf"  # continuous joints: q has (cos, sin) pairs
-NAMES = [*sorted(ROBOTS), "kinova"]
+NAMES = [*sorted(ROBOTS), "kinova"]  # g1-floating: a free-flyer root
 
 
 def _random_configurations(robot: Robot, rng: np.random.Generator, count: int) -> np.ndarray:
@@ -75,7 +75,7 @@ def test_site_jacobians_agree_with_pinocchio(name: str) -> None:
         site = mujoco.mj_name2id(mj.model, mujoco.mjtObj.mjOBJ_SITE, frame_name)
         mujoco.mj_jacSite(mj.model, mj_data, jac_p, jac_r, site)
         expected = pin.getFrameJacobian(model, data, i, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        got = np.vstack([jac_p, jac_r])[:, mj.pin_index]
+        got = np.vstack([jac_p, jac_r]) @ mj.tangent_map(q)
         assert np.abs(got - expected).max() < TOL * scale, f"{name}: Jacobian of {frame_name}"
 
 

@@ -21,6 +21,7 @@ from ikbench.bench.cli import main
 from ikbench.bench.report.summary import summary_table
 from ikbench.bench.results import read_results
 from ikbench.bench.run import metadata
+from ikbench.bench.run.plan import Selection
 from ikbench.bench.run.store import STORE_NAME, read_rows
 from ikbench.problems import dump_problems, paper_problems
 from ikbench.problems.reference import cache_dir
@@ -51,7 +52,7 @@ def _paper_file(path: Path, **changes: object) -> Path:
 def test_bad_arguments_are_one_line_and_exit_2_before_any_work(
     arguments, message, tmp_path, capsys, monkeypatch
 ):
-    monkeypatch.setattr("ikbench.bench.cli.run.planned_problems", _never)
+    monkeypatch.setattr(Selection, "problems", _never)
     args = ["run", "--quiet", "--no-reference", "--out", str(tmp_path / "out"), *arguments]
     assert main(args) == 2
     err = capsys.readouterr().err

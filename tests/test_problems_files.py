@@ -46,7 +46,7 @@ def _same(a, b):
 
 @pytest.mark.parametrize("suffix", [".yaml", ".json"])
 def test_default_suites_round_trip_exactly(tmp_path, suffix):
-    problems = [p for suite in DEFAULT_SUITES for p in build_suite(suite, 5, 3)]
+    problems = [p for suite in DEFAULT_SUITES for p in build_suite(suite, 1, 3)]
     back = load_problems(dump_problems(problems, tmp_path / f"set{suffix}"))
     assert len(back) == len(problems)
     for a, b in zip(problems, back, strict=True):
@@ -64,7 +64,8 @@ def test_cli_export_then_load_gives_identical_problems(tmp_path):
 
 
 def _base(tmp_path):
-    path = dump_problems(build_suite("multilevel", 2, 0), tmp_path / "base.yaml")
+    robots = ("paper9", "paper9-planar")
+    path = dump_problems(build_suite("multilevel", 1, 0, robots), tmp_path / "base.yaml")
     return yaml.safe_load(path.read_text())
 
 

@@ -59,24 +59,29 @@ def test_ids_are_unique_and_spread_over_every_robot():
     assert len({p.id for p in problems}) == len(problems)
     for family in FAMILIES:
         robots = {p.robot.name for p in problems if p.family == family}
-        assert robots == set(SHIPPED_ROBOTS)
+        assert robots == set(get_family(family).robots)
+        assert robots <= set(SHIPPED_ROBOTS)
     assert all(p.seed == 0 and p.family in p.tags for p in problems)
 
 
 def test_suites_registered_with_default_counts():
     for family in FAMILIES:
         problems = build_suite(family, 3, 1)
-        assert [p.family for p in problems] == [family] * 3
+        assert [p.family for p in problems] == [family] * 3 * len(get_family(family).robots)
 
 
 def test_random_configurations_stay_within_limits():
     rng = np.random.default_rng(0)
     for name in SHIPPED_ROBOTS:
         robot = get_robot(name)
-        lower, upper = sampling_bounds(robot)
-        assert np.all(lower >= robot.lower_limits) and np.all(upper <= robot.upper_limits)
+        lower, upper = sampling_bounds(robot)  # per degree of freedom (nv)
+        bounds = robot.bounds
+        lower, upper = lower[bounds.v_index], upper[bounds.v_index]
+        assert np.all(lower >= bounds.lower) and np.all(upper <= bounds.upper)
         q = np.array([random_configuration(robot, rng) for _ in range(50)])
-        assert np.all(q >= lower) and np.all(q <= upper)
+        assert all(robot.is_configuration(x) for x in q)
+        values = q[:, bounds.q_index]
+        assert np.all(values >= lower) and np.all(values <= upper), name
 
 
 def _satisfiable_levels(problem):

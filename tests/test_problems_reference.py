@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -94,3 +95,80 @@ def test_rows_carry_the_per_level_optimality_gap(tmp_path, monkeypatch):
         reference = problem.reference_level_energy[level]
         assert row[f"energy_ref_l{level}"] == reference
         assert row[f"energy_gap_l{level}"] == pytest.approx(row[f"energy_l{level}"] - reference)
+
+
+def _verified_final(problem, spec: str) -> np.ndarray:
+    row = solve_one(Job(problem, parse_method_spec(spec))).row
+    assert row["verified"], (problem.id, spec)
+    return np.fromstring(row["q_final_rad"], sep=" ")
+
+
+def test_best_known_keeps_a_polished_final_below_a_weak_reference(tmp_path, monkeypatch):
+    monkeypatch.setenv("IKBENCH_CACHE", str(tmp_path))
+    problem = generate("conflict", 1, seed=0)[0]  # paper9: level 0 known (0), level 1 not
+    honest = reference_for(problem, CHEAP)
+    weak = dataclasses.replace(
+        honest, level_energy=(0.0, 10 * honest.level_energy[1])
+    )  # as if the SciPy solve had missed the optimum by a factor of 10
+    monkeypatch.setattr(reference_module, "reference_for", lambda *a, **k: weak)
+    final = _verified_final(problem, "hqp")
+    best = reference_module.best_known(problem, [("hqp", final), ("copy", final)], CHEAP)
+    assert best.source == ("known", "polished:hqp") and best.polished == 1  # copies once
+    assert best.level_energy[0] == 0.0
+    assert best.level_energy[1] < weak.level_energy[1]
+    anchor, low = problem.targets[0], problem.targets[1]  # certified: none does better
+    reach = frame_distance_bound(problem.robot.model, low.frame, anchor.frame)
+    excess = np.linalg.norm(low.position - anchor.position) - reach
+    assert best.level_energy[1] >= 0.99 * 0.5 * low.kf * excess**2
+
+
+def test_best_known_never_above_the_reference_and_free_where_known(monkeypatch):
+    problem = generate("reachable", 1, seed=0)[0]
+
+    def fail(*args, **kwargs):
+        raise AssertionError("a reference was solved where the optimum is known")
+
+    monkeypatch.setattr(reference_module, "reference_for", fail)
+    best = reference_module.best_known(problem, [("x", np.array(problem.q0))])
+    assert best.source == ("known",) * problem.n_levels and best.polished == 0
+
+
+def test_reference_holds_satisfiable_levels_exactly_on_a_planar_robot():
+    problem = next(p for p in generate("multilevel", 10, seed=0) if p.robot.name == "paper9-planar")
+    assert problem.reference_level_energy[:2] == (0.0, 0.0)  # levels 0 and 1 by construction
+    reference = solve_reference(problem, CHEAP)
+    energies = _Energies(problem)
+    x = problem.robot.coordinates(reference.q)
+    for level in (0, 1):  # residual equalities, with the out-of-plane rows left out
+        slack = reference_module.level_slack(problem, level, 0.0)
+        assert energies.energy(x, level) <= 2 * slack
+    assert energies.energy(x, 2) == pytest.approx(reference.level_energy[2], rel=1e-9)
+
+
+def test_a_run_fills_the_best_known_reference_and_flags_negative_gaps(tmp_path, monkeypatch):
+    from ikbench.bench.cli import main
+    from ikbench.bench.results import read_results
+
+    monkeypatch.setenv("IKBENCH_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "run"
+    args = ["run", "--suite", "conflict", "--robot", "paper9", "--count", "2", "--quiet"]
+    assert main([*args, "--method", "hqp", "--method", "spring_zeta", "--out", str(out)]) == 0
+    rows = read_results(out / "results.csv")
+    problems = {p.id: p for p in generate("conflict", 10, seed=0) if p.robot.name == "paper9"}
+    assert (rows["energy_ref_source_l0"] == "known").all()
+    sources = set(rows["energy_ref_source_l1"])
+    assert sources <= {"scipy", "polished:hqp", "polished:spring_zeta"} and sources
+    for _, row in rows.iterrows():
+        gap = row["energy_l1"] - row["energy_ref_l1"]
+        assert row["energy_gap_l1"] == pytest.approx(gap)
+        slack = reference_module.level_slack(problems[row["problem_id"]], 1, row["energy_ref_l1"])
+        assert row["negative_gap"] == (bool(row["verified"]) and gap < -2 * slack)
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["reference_problems"] == 2 and 0 < meta["reference_share_of_wall"] < 1
+    assert meta["reference_negative_gaps"] == int(rows["negative_gap"].sum())
+    # without references: the level-1 columns stay empty, the known level stays
+    bare = tmp_path / "bare"
+    assert main([*args, "--method", "hqp", "--no-reference", "--out", str(bare)]) == 0
+    rows = read_results(bare / "results.csv")
+    assert rows["energy_ref_l1"].isna().all() and (rows["energy_ref_l0"] == 0).all()
+    assert (rows["energy_ref_source_l1"] == "").all()

@@ -36,11 +36,19 @@ def test_example_robot_data_is_found_through_the_installed_distribution():
 def test_urdf_robots_load_with_limits_and_plain_joints(name):
     robot = get_robot(name)
     assert robot.length_unit == "m"
-    assert robot.model.nq == robot.model.nv
+    joints = robot.model.joints[1:]
+    if URDF_ROBOTS[name].floating_base:  # a free-flyer root: 7 coordinates, 6 rates
+        assert joints[0].shortname() == "JointModelFreeFlyer" and robot.has_floating_base
+        assert robot.model.nq == robot.model.nv + 1
+        joints = joints[1:]
+    else:
+        assert robot.model.nq == robot.model.nv and not robot.has_floating_base
     assert robot.has_limits
-    assert np.all(np.isfinite(robot.lower_limits)) and np.all(np.isfinite(robot.upper_limits))
-    assert np.all(robot.lower_limits < robot.upper_limits)
-    for joint in robot.model.joints[1:]:
+    bounds = robot.bounds
+    assert bounds.q_index.size == len(joints)  # every actuated joint is bounded
+    assert np.all(np.isfinite(bounds.lower)) and np.all(np.isfinite(bounds.upper))
+    assert np.all(bounds.lower < bounds.upper)
+    for joint in joints:
         assert joint.shortname().startswith(PLAIN_JOINTS), joint.shortname()
     assert robot.source == f"example-robot-data:{URDF_ROBOTS[name].urdf}"
     assert 0.3 < robot.reach < 2.0  # metres: a sanity range for arms and an upper body
@@ -60,7 +68,8 @@ def test_every_family_lays_out_targets_on_frames_each_robot_has():
             robot = get_robot(name)
             for spec in family.layout(ROBOTS[name], robot):
                 robot.frame_id(spec.frame)
-            assert len(ROBOTS[name].singular_q0_rad) == robot.nq
+            singular = ROBOTS[name].singular_q0_rad
+            assert singular is None or len(singular) == robot.nq
 
 
 def test_multi_end_effector_robot_moves_both_hands_independently():

@@ -19,7 +19,7 @@ import scaling_methods
 from ikbench.bench.cli import main
 from ikbench.bench.measure.overhead import format_overhead_table, measure_overhead
 from ikbench.bench.measure.speed import available_variants
-from ikbench.bench.results import results_frame
+from ikbench.bench.results import TIMING_COLUMNS, results_frame
 from ikbench.bench.run.batch import run_jobs
 from ikbench.bench.run.executors import (
     DaskExecutor,
@@ -34,7 +34,7 @@ from ikbench.bench.run.store import STORE_NAME, ResultStore, StoreError, read_ro
 from ikbench.methods import parse_method_spec
 from ikbench.problems import Status, build_suite
 
-TIMING = ["wall_time_s", "time_per_iter_s"]
+TIMING = list(TIMING_COLUMNS)
 TESTS_DIR = Path(__file__).parent
 REPO = TESTS_DIR.parent
 

@@ -57,7 +57,7 @@ def test_every_scaling_is_eq33_for_two_levels(scaling: str) -> None:
 def test_sequential_scaling_keeps_level_1_on_three_level_problems() -> None:
     """Level 1 must not be given up with level 2: sequential meets levels 0 and 1 where the
     uniform reading of Eq. 33 cannot (it fades levels 1 and 2 together)."""
-    problems = [p for p in build_suite("multilevel", 10, 3) if p.robot.name.startswith("paper9")]
+    problems = build_suite("multilevel", 2, 3, robots=("paper9", "paper9-planar"))
     assert problems and all(p.n_levels == 3 for p in problems)
     sequential = [solve_one(Job(p, parse_method_spec("spring_zeta"))).row for p in problems]
     uniform = [

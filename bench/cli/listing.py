@@ -6,6 +6,7 @@ import argparse
 
 from ikbench.bench.cli.options import add_plugin_argument
 from ikbench.methods import Parameter, method_origin, registered_methods
+from ikbench.methods.framework.capabilities import capabilities_of
 from ikbench.problems import SUITES
 
 
@@ -26,6 +27,7 @@ def main(args: argparse.Namespace) -> int:
         origin = method_origin(name)
         description = getattr(cls, "description", "") or _first_line(cls.__doc__)
         print(f"  {name}: {description}" + (f"  [plugin {origin}]" if origin else ""))
+        print(f"      capabilities: {capabilities_of(cls).summary()}")
         for key, spec in dict(getattr(cls, "parameters", {}) or {}).items():
             if isinstance(spec, Parameter):
                 choices = f" (one of {', '.join(map(str, spec.choices))})" if spec.choices else ""

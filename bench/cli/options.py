@@ -6,6 +6,7 @@ import argparse
 
 from ikbench.methods import load_plugins
 from ikbench.methods.framework.plugins import ENTRY_POINT_GROUP, ENV_VAR
+from ikbench.problems.suites import DEFAULT_SIZE, SIZES
 
 
 def add_plugin_argument(parser: argparse.ArgumentParser) -> None:
@@ -39,5 +40,21 @@ def add_selection_arguments(parser: argparse.ArgumentParser, suites_help: str) -
         metavar="SPEC",
         help="method variant 'name' or 'name:key=value,...' (repeatable); default: per suite",
     )
-    parser.add_argument("--count", type=int, default=None, help="problems per generated suite")
+    parser.add_argument(
+        "--count", type=int, default=None, help="problems per robot of each generated suite"
+    )
     parser.add_argument("--seed", type=int, default=None, help="seed of generated suites")
+    parser.add_argument(
+        "--robot",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="only the problems on robot NAME (repeatable)",
+    )
+    parser.add_argument(
+        "--size",
+        choices=SIZES,
+        default=DEFAULT_SIZE,
+        help=f"problems per robot of the generated suites (default {DEFAULT_SIZE}): "
+        + ", ".join(f"{s}" for s in SIZES),
+    )

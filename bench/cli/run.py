@@ -1,14 +1,16 @@
 """``ikbench run``: methods on problem suites and files -> results.csv, run.json, the report.
 
 ``--problems FILE`` (repeatable) runs the problems of a file, validated as a whole before
-anything runs; ``--no-reference`` skips the SciPy reference solutions (the
-``energy_ref_l{L}`` / ``energy_gap_l{L}`` columns then stay empty where the optimum is not
-known by construction).
+anything runs. After the solves, the best known optimum of every level the problems do not
+know is found on the same workers (:mod:`ikbench.bench.run.references`); ``--no-reference``
+skips that (the ``energy_ref_l{L}`` / ``energy_gap_l{L}`` columns then stay empty where the
+optimum is not known by construction).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import tempfile
 import traceback
@@ -27,21 +29,17 @@ from ikbench.bench.report.paper_tables import (
 )
 from ikbench.bench.results import read_results, write_results
 from ikbench.bench.run.batch import BatchOptions, run_batch
-from ikbench.bench.run.executors import make_executor
-from ikbench.bench.run.job import Job
+from ikbench.bench.run.executors import Executor, make_executor
+from ikbench.bench.run.job import Attempts, Job
 from ikbench.bench.run.metadata import run_metadata, write_metadata
-from ikbench.bench.run.plan import (
-    check_selection,
-    missing_references,
-    plan_jobs,
-    planned_problems,
-    with_references,
-)
+from ikbench.bench.run.plan import TIMING_REPEATS, Selection, plan_jobs
+from ikbench.bench.run.references import complete_references
 from ikbench.bench.run.solve import Solve
 from ikbench.bench.run.store import ResultStore
 from ikbench.problems import DEFAULT_SUITES
 from ikbench.problems.exceptions import IkBenchError
 from ikbench.problems.reference import cache_dir
+from ikbench.problems.suites import DEFAULT_SIZE
 
 DEFAULT_OUT = Path("reports/latest")
 
@@ -80,6 +78,30 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="with --resume: run the solves recorded as 'error' again",
     )
     parser.add_argument(
+        "--budget-ms",
+        type=float,
+        default=None,
+        metavar="MS",
+        help="solve again from seeded random configurations until the evaluator confirms "
+        "success or MS ms of solve time are spent",
+    )
+    parser.add_argument(
+        "--restarts",
+        type=int,
+        default=0,
+        metavar="N",
+        help="at most N starts after the first (without --budget-ms: exactly a count, so "
+        "rows do not depend on timing)",
+    )
+    parser.add_argument(
+        "--repeat",
+        type=int,
+        default=None,
+        metavar="N",
+        help="time every job faster than 10 ms N times (median and spread in the row); "
+        "default by --size: quick 1, standard 3, full 1",
+    )
+    parser.add_argument(
         "--time-limit",
         type=float,
         default=None,
@@ -108,22 +130,76 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=main)
 
 
+def selection(args: argparse.Namespace) -> Selection:
+    """The run's :class:`Selection` from the arguments."""
+    return Selection(
+        suites=args.suite,
+        files=tuple(getattr(args, "problems", None) or ()),
+        count=args.count,
+        seed=args.seed,
+        robots=getattr(args, "robot", None),
+        size=getattr(args, "size", DEFAULT_SIZE),
+        methods=args.method,
+    )
+
+
 def jobs_of(args: argparse.Namespace) -> list[Job]:
-    """The jobs ``args`` name: problems of the files and suites, with references unless
-    ``--no-reference``, times the ``--method`` variants (default: each suite's).
+    """The jobs ``args`` name: problems of the files and suites times the ``--method``
+    variants (default: each suite's).
 
     Raises:
         IkBenchError: a bad selection, found before any problem is built or solved.
     """
-    files = getattr(args, "problems", None) or ()
-    check_selection(args.suite, files, args.count, args.seed, args.method)
-    planned = planned_problems(args.suite, files, args.count, args.seed)
-    if not getattr(args, "no_reference", True):
-        missing = missing_references(planned)
-        if missing and not getattr(args, "quiet", False):
-            print(f"references: {missing} problems (cached under {cache_dir()})", file=sys.stderr)
-        planned = with_references(planned)
-    return plan_jobs(planned, args.method)
+    chosen = selection(args)
+    chosen.check()
+    job_attempts = attempts(args)
+    return plan_jobs(chosen.problems(), args.method, job_attempts)
+
+
+def fill_references(
+    args: argparse.Namespace, solves: list[Solve], executor: Executor, execution: dict
+) -> None:
+    """The best known optima into the rows (unless ``--no-reference``), on the run's
+    workers; its wall time and share go into ``execution`` (run.json) and are printed.
+
+    Raises:
+        SystemExit: 130 after Ctrl-C; the solves are kept in the store for ``--resume``.
+    """
+    if args.no_reference:
+        return
+    try:
+        done = complete_references(solves, executor, quiet=args.quiet)
+    except KeyboardInterrupt:
+        print(
+            f"\nikbench: interrupted in the reference pass; every solve is saved in "
+            f"{args.out}; finish with: ikbench run ... --resume {args.out}",
+            file=sys.stderr,
+        )
+        raise SystemExit(130) from None
+    execution.update(done.metadata(float(execution.get("execution_wall_s", 0.0))))
+    if done.problems and not args.quiet:
+        share = execution["reference_share_of_wall"]
+        print(
+            f"references: {done.problems} problems, {done.polished} verified finals polished, "
+            f"{done.wall_time_s:.1f} s ({100 * share:.0f} % of the run's wall time; SciPy "
+            f"part cached under {cache_dir()})",
+            file=sys.stderr,
+        )
+
+
+def attempts(args: argparse.Namespace) -> Attempts:
+    """Restarts, budget and timing repeats from the arguments (validated)."""
+    budget, restarts = getattr(args, "budget_ms", None), getattr(args, "restarts", 0)
+    repeat = getattr(args, "repeat", None)
+    if budget is not None and not (budget > 0 and math.isfinite(budget)):
+        raise IkBenchError(f"--budget-ms must be a positive number of milliseconds, got {budget}")
+    if restarts < 0:
+        raise IkBenchError(f"--restarts must be >= 0, got {restarts}")
+    if repeat is not None and repeat < 1:
+        raise IkBenchError(f"--repeat must be >= 1, got {repeat}")
+    size = getattr(args, "size", DEFAULT_SIZE)
+    repeat = TIMING_REPEATS[size] if repeat is None else repeat
+    return Attempts(None if budget is None else budget / 1e3, restarts, repeat)
 
 
 def batch_options(args: argparse.Namespace) -> BatchOptions:
@@ -231,6 +307,7 @@ def main(args: argparse.Namespace) -> int:
     )
     jobs = jobs_of(args)
     solves, execution = run_batch(jobs, options, executor)
+    fill_references(args, solves, executor, execution)
     if "timing_warning" in execution:
         print(f"ikbench: warning: {execution['timing_warning']}", file=sys.stderr)
     suites = list(dict.fromkeys(job.suite for job in jobs))

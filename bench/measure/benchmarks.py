@@ -18,9 +18,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ikbench.bench.run.job import Job
-from ikbench.bench.run.solve import Solve, judge_outcome
+from ikbench.bench.run.solve import Solve, judge_outcome, refused_solve
 from ikbench.methods import MethodVariant, parse_method_spec, registered_methods
-from ikbench.problems import ROBOTS, SUITES, Problem, build_suite, paper_problems
+from ikbench.problems import SUITES, Problem, build_suite, paper_problems
 
 BENCHMARK_SEED = 6  # fixed: the same sample on every run and machine
 PAPER_SUITE = "paper"
@@ -34,20 +34,8 @@ def paper_tests() -> list[Problem]:
 
 
 def suite_sample(name: str, per_group: int, seed: int = BENCHMARK_SEED) -> list[Problem]:
-    """The first ``per_group`` problems of suite ``name`` for each (family, robot).
-
-    Generated suites are built with ``count = per_group * len(ROBOTS)`` and the fixed seed;
-    suites that need no count or seed ignore them.
-    """
-    problems = build_suite(name, per_group * max(1, len(ROBOTS)), seed)
-    taken: dict[tuple[str, str], int] = {}
-    sample = []
-    for problem in problems:
-        key = (problem.family, problem.robot.name)
-        if taken.get(key, 0) < per_group:
-            taken[key] = taken.get(key, 0) + 1
-            sample.append(problem)
-    return sample
+    """``per_group`` problems of suite ``name`` per robot (fixed seed); a fixed suite whole."""
+    return build_suite(name, per_group, seed)
 
 
 class BenchmarkCase(NamedTuple):
@@ -114,8 +102,14 @@ def timed_solve(
 
     Returns:
         The judged Solve of the last round; an exception raised by the constructor or by
-        ``solve`` becomes an ``error`` row, as in ``ikbench run``.
+        ``solve`` becomes an ``error`` row, as in ``ikbench run``. A problem outside the
+        method's capabilities is not timed: its ``not_applicable`` Solve is returned.
     """
+    job = Job(problem, variant, suite)
+    refused = refused_solve(job)
+    if refused is not None:  # outside the method's capabilities: nothing to time
+        benchmark.extra_info["not_applicable"] = True
+        return refused
     last: list[tuple[Any, float]] = []
 
     def setup() -> tuple[tuple[Any], dict[str, Any]]:
@@ -139,7 +133,7 @@ def timed_solve(
         target, setup=setup, rounds=rounds, warmup_rounds=warmup_rounds, iterations=1
     )
     outcome, wall = last[0]
-    return judge_outcome(Job(problem, variant, suite), outcome, wall)
+    return judge_outcome(job, outcome, wall)
 
 
 def json_safe(value: Any) -> Any:

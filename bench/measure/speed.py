@@ -134,7 +134,7 @@ def solve_time_ratios(
     """One line per suite: the median solve times (ms) of both variants and their ratio."""
     records = []
     for suite in suites:
-        problems = build_suite(suite)
+        problems = build_suite(suite, size="quick")
         top, bottom = (median_solve_time(problems, v, repeat) for v in (numerator, denominator))
         records.append(
             {

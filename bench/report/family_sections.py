@@ -155,6 +155,10 @@ def _gap_table(rows: pd.DataFrame, gap: str, ref: str) -> pd.DataFrame:
                 "p90 V2 − V2* [energy unit]": float(np.quantile(values, 0.9)),
                 "max V2 − V2* [energy unit]": float(np.max(values)),
                 "median (V2 − V2*)/V2* [–]": float(np.nanmedian(relative)),
+                "min (V2 − V2*)/V2* [–]": float(np.nanmin(relative)),
+                "negative gaps (reference defects)": (
+                    int(group["negative_gap"].sum()) if "negative_gap" in group else 0
+                ),
             }
         )
     return pd.DataFrame(records)
@@ -191,7 +195,17 @@ def _gap(section: Section, results: pd.DataFrame) -> Section:
         table_block(
             _gap_table(rows, gap, ref),
             "Level-1 energy gap V2 − V2* per robot and method [energy unit of the problem], "
-            "and the median relative gap [–]",
+            "the median and smallest relative gap [–], and the solves below the best known V2*",
+        )
+    )
+    section.blocks.append(
+        note_block(
+            "V2* is the best known level-1 energy: the lower of the SciPy reference solver's "
+            "and every verified final configuration of the run polished by it (column "
+            "energy_ref_source_l1 says which). A gap below minus the reference's slack is "
+            "counted as a defect of the reference, not as a method beating the optimum: such "
+            "a method meets level 0 only to the stopping tolerance (0.1 mm) and spends that "
+            "freedom on level 1, which the reference, holding level 0 exactly, does not."
         )
     )
     return section

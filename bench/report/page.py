@@ -11,7 +11,7 @@ from typing import Any
 import jinja2
 import pandas as pd
 
-from ikbench.bench.report import family_sections, paper_sections
+from ikbench.bench.report import family_sections, paper_sections, protocol_sections
 from ikbench.bench.report.blocks import Section, SectionSpec, note_block, table_block
 from ikbench.bench.report.summary import write_summary
 from ikbench.bench.results import read_results
@@ -27,6 +27,7 @@ RESULT_SECTIONS: tuple[SectionSpec, ...] = (
     paper_sections.CONVERGENCE,
     paper_sections.POSTURES,
     family_sections.SUMMARY,
+    protocol_sections.PROTOCOL,
     family_sections.PROFILES,
     family_sections.TOLERANCE,
     family_sections.GAP,

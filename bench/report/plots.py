@@ -363,3 +363,32 @@ def gap_boxes(
         ax.set_title(f"{robot} ({energy_unit[robot]})", fontsize=9)
         ax.grid(True, axis="y", alpha=0.3)
     return fig
+
+
+def budget_curves(
+    panels: Mapping[str, Mapping[str, np.ndarray]],
+    budgets: np.ndarray,
+    colors: Mapping[str, tuple[float, ...]],
+) -> Figure:
+    """Success rate against time budget with its interval, one panel per robot.
+
+    Args:
+        panels: ``{robot: {method_label: rows of (rate, low, high) per budget}}``.
+        budgets: Budgets, ms.
+        colors: Colour per method label.
+    """
+    width = min(3.2 * len(panels) + 1.8, 11.0)
+    fig = figure(width, 3.0, right=1.0 - 1.7 / width, wspace=0.3)
+    axes = fig.subplots(1, len(panels), squeeze=False, sharey=True)[0]
+    for ax, (robot, curves) in zip(axes, panels.items(), strict=True):
+        for label, values in curves.items():
+            ax.plot(budgets, values[:, 0], "-o", ms=3, color=colors[label], label=label)
+            ax.fill_between(budgets, values[:, 1], values[:, 2], color=colors[label], alpha=0.15)
+        ax.set_xscale("log")
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_title(robot, fontsize=9)
+        ax.set_xlabel("time budget per query [ms]")
+        ax.grid(True, which="major", alpha=0.3)
+    axes[0].set_ylabel("fraction of queries solved [–]")
+    _legend_right(fig, axes[0])
+    return fig

@@ -26,6 +26,8 @@ def cost_matrix(results: pd.DataFrame, metric: str) -> pd.DataFrame:
         results: Rows of results.csv (one family, typically).
         metric: ``wall_time_s`` (s) or ``iterations``.
     """
+    if "status" in results:
+        results = results[results["status"] != "not_applicable"]
     cost = results[metric].astype(float).to_numpy()
     if metric == "iterations":
         cost = np.maximum(cost, 1.0)

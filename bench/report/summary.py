@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ikbench.bench.report.stats import rate
+
 SGM_SHIFT_S = 1e-3  # shift of the shifted geometric mean of wall time, in seconds (1 ms)
 GROUP_KEYS = ("family", "robot", "method", "method_label")
 
@@ -36,14 +38,27 @@ def shifted_geometric_mean(values: np.ndarray, shift: float) -> float:
     return float(np.exp(np.mean(np.log(v + shift))) - shift)
 
 
-def _group_row(rows: pd.DataFrame, levels: list[int]) -> dict[str, float | int | str]:
-    """Statistics of one method x family x robot group."""
+NOT_APPLICABLE = "not_applicable"
+
+
+def applicable(rows: pd.DataFrame) -> pd.DataFrame:
+    """The rows of problems the method could take (``not_applicable`` rows left out)."""
+    return rows[rows["status"] != NOT_APPLICABLE]
+
+
+def _group_row(all_rows: pd.DataFrame, levels: list[int]) -> dict[str, float | int | str]:
+    """Statistics of one method x family x robot group, over the problems it can take."""
+    rows = applicable(all_rows)
     iterations = rows["iterations"].astype(float)
+    success = rate(rows["verified"])
     wall = rows["wall_time_s"].astype(float)
     out: dict[str, float | int | str] = {
-        "problems": int(rows["problem_id"].nunique()),
+        "problems": int(all_rows["problem_id"].nunique()),
         "solves": len(rows),
-        "success_rate": float(rows["verified"].mean()),
+        "not_applicable": len(all_rows) - len(rows),
+        "success_rate": success.value,
+        "success_ci_low": success.low,
+        "success_ci_high": success.high,
         "iterations_median": float(iterations.median()),
         "iterations_p90": float(iterations.quantile(0.9)),
         "iterations_max": float(iterations.max()),

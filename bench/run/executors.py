@@ -6,6 +6,9 @@ receiving its row), so that the harness overhead can be measured. Wall times in 
 are always measured inside the worker around the solve alone
 (:func:`ikbench.bench.run.solve.solve_one`).
 
+Every executor also maps a plain function over items (:meth:`Executor.map`), for the work
+around the solves (the reference solutions), on the same workers.
+
 Problems pickle (the Pinocchio model included), so jobs ship the :class:`Problem` itself;
 workers do not rebuild suites. Method classes travel by reference, so workers must be able
 to import them: :class:`WorkerSetup` re-loads the parent's plugins and registers the
@@ -14,9 +17,11 @@ parent's method classes in each worker.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from contextlib import ExitStack, contextmanager
 from typing import Any, Protocol
 
@@ -42,6 +47,23 @@ class Executor(Protocol):
 
     def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]: ...
 
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
+        """``fn(item)`` for each item, in item order (``fn`` must pickle)."""
+        ...
+
+
+def _fork_context() -> multiprocessing.context.BaseContext:
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+
+
+def _process_map(fn: Callable[[Any], Any], items: Sequence[Any], workers: int) -> Iterator[Any]:
+    if workers <= 1 or len(items) <= 1:
+        yield from map(fn, items)
+        return
+    with ProcessPoolExecutor(max_workers=workers, mp_context=_fork_context()) as pool:
+        yield from pool.map(fn, items)
+
 
 class SerialExecutor:
     """Solves in this process, one after the other (the reference for every other executor)."""
@@ -58,6 +80,10 @@ class SerialExecutor:
             solve = solve_one(job)
             self.harness_time_s[index] = time.perf_counter() - start
             yield index, solve
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
+        """``fn(item)`` for each item, here."""
+        return map(fn, items)
 
 
 class ProcessExecutor:
@@ -86,6 +112,10 @@ class ProcessExecutor:
         for index, row, elapsed in self.pool.imap_unordered(jobs):
             self.harness_time_s[index] = elapsed
             yield index, Solve.from_row(jobs[index], row)
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
+        """``fn(item)`` for each item, in ``workers`` processes (no time limit)."""
+        return _process_map(fn, items, self.workers)
 
 
 _APPLIED_SETUPS: set[int] = set()
@@ -180,6 +210,17 @@ class DaskExecutor:
                     yield self._alone(client, index, jobs[index])
             finally:
                 client.cancel(list(futures))
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
+        """``fn(item)`` for each item, as tasks on the cluster."""
+        with ExitStack() as stack:
+            client = self._client(stack)
+            futures = client.map(fn, list(items), pure=False)
+            try:
+                for future in futures:
+                    yield future.result()
+            finally:
+                client.cancel(futures)
 
     def _submit(self, client: Any, index: int, job: Job, suffix: str = "") -> Any:
         return client.submit(

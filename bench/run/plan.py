@@ -4,14 +4,22 @@ method variants each suite runs by default."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
-from ikbench.bench.run.job import Job
+from ikbench.bench.run.job import Attempts, Job
 from ikbench.methods import MethodVariant, parse_method_spec
-from ikbench.problems import DEFAULT_SUITES, Problem, get_suite, load_problems, with_reference
+from ikbench.problems import (
+    DEFAULT_SUITES,
+    ROBOTS,
+    Problem,
+    build_suite,
+    get_suite,
+    load_problems,
+)
 from ikbench.problems.exceptions import IkBenchError
-from ikbench.problems.reference import needs_reference
+from ikbench.problems.suites import DEFAULT_SIZE, SIZES
 
 
 class PlanError(IkBenchError, ValueError):
@@ -29,6 +37,9 @@ PAPER_METHODS: tuple[str, ...] = (
 # Methods run on every suite unless ``--method`` is given.
 GENERAL_METHODS: tuple[str, ...] = ("spring_zeta", "multiplier", *BASELINE_METHODS)
 SUITE_METHODS: dict[str, tuple[str, ...]] = {"paper": PAPER_METHODS}
+ONE_START = Attempts()
+# Timing runs of every job faster than 10 ms, per run size (``--repeat`` overrides).
+TIMING_REPEATS: dict[str, int] = {"quick": 1, "standard": 3, "full": 1}
 
 
 class SuiteProblem(NamedTuple):
@@ -44,40 +55,77 @@ def default_method_specs(suite: str) -> tuple[str, ...]:
     return SUITE_METHODS.get(suite, GENERAL_METHODS)
 
 
-def suite_problems(
-    suites: Sequence[str], count: int | None = None, seed: int | None = None
-) -> list[SuiteProblem]:
-    """The problems of each named suite (the same count and seed give the same problems)."""
-    planned = []
-    for name in suites:
-        suite = get_suite(name)
-        planned += [SuiteProblem(name, p, suite.record_traces) for p in suite.build(count, seed)]
-    return planned
+@dataclass(frozen=True)
+class Selection:
+    """What a run solves.
 
+    Attributes:
+        suites: Suite names; None: every suite when no file is given, else none.
+        files: Problem files.
+        count: Problems per robot of each generated suite; None: the ``size``'s count.
+        seed: Seed of the generated suites (None: the default seed).
+        robots: Robots to keep (None: all).
+        size: Run size, ``quick``, ``standard`` or ``full`` (problems per robot).
+        methods: Method specs; None: each suite's defaults.
+    """
 
-def check_selection(
-    suites: Sequence[str] | None,
-    files: Sequence[Path],
-    count: int | None,
-    seed: int | None,
-    method_specs: Sequence[str] | None,
-) -> None:
-    """Refuse, before any work, unknown suites and methods, a count below 1, a count or seed
-    that no selected suite uses, and a problem file given twice."""
-    for spec in method_specs or ():
-        parse_method_spec(spec)
-    if count is not None and count < 1:
-        raise PlanError(f"--count must be a positive number of problems, got {count}")
-    names = list(suites) if suites else ([] if files else list(DEFAULT_SUITES))
-    generated = [name for name in names if get_suite(name).default_count is not None]
-    if (count is not None or seed is not None) and not generated:
-        fixed = ", ".join(repr(n) for n in names) or "problem files"
-        verb = "is" if len(names) == 1 else "are"
-        raise PlanError(f"--count and --seed apply to generated suites; {fixed} {verb} fixed")
-    resolved = [Path(f).resolve() for f in files]
-    twice = sorted({str(p) for p in resolved if resolved.count(p) > 1})
-    if twice:
-        raise PlanError(f"problem file given twice: {', '.join(twice)}")
+    suites: Sequence[str] | None = None
+    files: Sequence[Path] = ()
+    count: int | None = None
+    seed: int | None = None
+    robots: Sequence[str] | None = None
+    size: str = DEFAULT_SIZE
+    methods: Sequence[str] | None = None
+
+    @property
+    def suite_names(self) -> list[str]:
+        """The suites to build."""
+        return list(self.suites) if self.suites else ([] if self.files else list(DEFAULT_SUITES))
+
+    def check(self) -> None:
+        """Refuse, before any work: unknown suites, methods, robots and sizes, a count below
+        1, a count or seed that no selected suite uses, a problem file given twice."""
+        for spec in self.methods or ():
+            parse_method_spec(spec)
+        if self.size not in SIZES:
+            raise PlanError(f"--size must be one of {', '.join(SIZES)}, got {self.size!r}")
+        if self.count is not None and self.count < 1:
+            raise PlanError(f"--count must be a positive number of problems, got {self.count}")
+        names = self.suite_names
+        generated = [name for name in names if get_suite(name).generated]
+        if (self.count is not None or self.seed is not None) and not generated:
+            fixed = ", ".join(repr(n) for n in names) or "problem files"
+            verb = "is" if len(names) == 1 else "are"
+            raise PlanError(f"--count and --seed apply to generated suites; {fixed} {verb} fixed")
+        unknown = [r for r in self.robots or () if r not in ROBOTS and not self.files]
+        if unknown:
+            raise PlanError(
+                f"--robot: unknown robot{'s' if len(unknown) > 1 else ''} "
+                f"{', '.join(map(repr, unknown))}; built-in robots: {', '.join(ROBOTS)}"
+            )
+        resolved = [Path(f).resolve() for f in self.files]
+        twice = sorted({str(p) for p in resolved if resolved.count(p) > 1})
+        if twice:
+            raise PlanError(f"problem file given twice: {', '.join(twice)}")
+
+    def problems(self) -> list[SuiteProblem]:
+        """File problems, then the suites'; only on :attr:`robots` when given."""
+        planned = file_problems(self.files)
+        for name in self.suite_names:
+            suite = get_suite(name)
+            built = build_suite(name, self.count, self.seed, self.robots, self.size)
+            planned += [SuiteProblem(name, p, suite.record_traces) for p in built]
+        robots = self.robots
+        chosen = [p for p in planned if robots is None or p.problem.robot.name in robots]
+        if robots and not chosen and self.suite_names:
+            on = sorted(
+                {p.robot.name for n in self.suite_names for p in build_suite(n, 1, self.seed)}
+            )
+            raise PlanError(
+                f"--robot {' '.join(robots)}: the selected suites have no problem there; "
+                f"they run on {', '.join(on)}"
+            )
+        return chosen
 
 
 def file_problems(paths: Sequence[Path]) -> list[SuiteProblem]:
@@ -92,37 +140,22 @@ def file_problems(paths: Sequence[Path]) -> list[SuiteProblem]:
     return planned
 
 
-def planned_problems(
-    suites: Sequence[str] | None,
-    files: Sequence[Path] = (),
-    count: int | None = None,
-    seed: int | None = None,
-) -> list[SuiteProblem]:
-    """File problems, then the suites' (default: every suite when no file is given)."""
-    planned = file_problems(files)
-    names = list(suites) if suites else ([] if planned else list(DEFAULT_SUITES))
-    return planned + suite_problems(names, count, seed)
-
-
-def missing_references(planned: Sequence[SuiteProblem]) -> int:
-    """How many problems still need a reference solution."""
-    return sum(needs_reference(p.problem) for p in planned)
-
-
-def with_references(planned: Sequence[SuiteProblem]) -> list[SuiteProblem]:
-    """Problems with their cached or freshly computed reference energies."""
-    return [p._replace(problem=with_reference(p.problem)) for p in planned]
-
-
-def plan_jobs(planned: Sequence[SuiteProblem], method_specs: Sequence[str] | None) -> list[Job]:
-    """One job per problem and method variant: ``method_specs``, or each suite's defaults."""
+def plan_jobs(
+    planned: Sequence[SuiteProblem],
+    method_specs: Sequence[str] | None,
+    attempts: Attempts = ONE_START,
+) -> list[Job]:
+    """One job per problem and method variant: ``method_specs``, or each suite's defaults;
+    every job with the same restarts, budget and timing repeats."""
     variants: dict[str, list[MethodVariant]] = {}
     jobs = []
     for suite, problem, record_traces in planned:
         if suite not in variants:
             specs = method_specs or default_method_specs(suite)
             variants[suite] = [parse_method_spec(spec) for spec in specs]
-        jobs += [Job(problem, variant, suite, record_traces) for variant in variants[suite]]
+        jobs += [
+            Job(problem, variant, suite, record_traces, attempts) for variant in variants[suite]
+        ]
     if not jobs:
         raise PlanError("nothing to run: the selection holds no problem")
     seen: set = set()

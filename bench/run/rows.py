@@ -12,6 +12,8 @@ from ikbench.bench.results import PARAM_PREFIX, format_list, format_vector
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.metadata import library_versions
 from ikbench.problems import Evaluation, Problem, Result
+from ikbench.problems.reference import KNOWN_SOURCE
+from ikbench.problems.stopping import ORIENTATION_TOL_DEG, POSITION_TOL_MM, TRACIK_AXIS_TOL
 
 
 def _nan_if_none(value: float | None, scale: float = 1.0) -> float:
@@ -38,7 +40,7 @@ def _traces(job: Job, result: Result) -> dict[str, Any]:
     row: dict[str, Any] = {}
     q_final = np.asarray(result.q, dtype=float)
     if np.all(np.isfinite(q_final)):
-        initial, parents = posture_points(problem, np.asarray(problem.q0))
+        initial, parents = posture_points(problem, np.asarray(job.solved.q0))
         row["posture_parents"] = format_list(parents)
         row["posture_q0_mm"] = format_vector(initial * mm)
         row["posture_final_mm"] = format_vector(posture_points(problem, q_final)[0] * mm)
@@ -46,6 +48,44 @@ def _traces(job: Job, result: Result) -> dict[str, Any]:
         for level in range(problem.n_levels):
             row[f"trace_energy_l{level}"] = format_vector(result.level_energy_trace[:, level], 6)
     return row
+
+
+def tolerance_checks(problem: Problem, evaluation: Evaluation) -> dict[str, bool]:
+    """Whether every target of the stopping rule's levels is within ikbench's tolerance
+    (0.1 mm, 0.01 deg) and within TRAC-IK's (1e-5 m and rad on every error component)."""
+    on_rule = np.isin([t.level for t in problem.targets], problem.stopping.levels)
+    mm = problem.robot.mm_per_unit
+    position, angle = (
+        evaluation.target_position_error[on_rule],
+        evaluation.target_orientation_error_deg[on_rule],
+    )
+    position_axis = evaluation.target_position_axis_error[on_rule] * mm / 1000.0
+    angle_axis = evaluation.target_orientation_axis_error_rad[on_rule]
+    return {
+        "meets_ikbench_tol": bool(
+            np.all(position * mm <= POSITION_TOL_MM) and np.all(angle <= ORIENTATION_TOL_DEG)
+        ),
+        "meets_tracik_tol": bool(
+            np.all(position_axis <= TRACIK_AXIS_TOL) and np.all(angle_axis <= TRACIK_AXIS_TOL)
+        ),
+    }
+
+
+def attempt_columns(
+    job: Job, restarts: int, time_to_success_s: float, run_times_s: list[float]
+) -> dict[str, Any]:
+    """The restart and timing columns: restarts used, solve time until the verified start
+    ended (NaN: no success), the budget and restart allowance, the timing runs and their
+    spread (max - min, s)."""
+    budget = job.attempts.budget_s
+    return {
+        "restarts": restarts,
+        "time_to_success_s": time_to_success_s,
+        "budget_ms": math.nan if budget is None else budget * 1e3,
+        "max_restarts": job.attempts.restarts,
+        "timing_runs": len(run_times_s),
+        "wall_time_spread_s": max(run_times_s) - min(run_times_s),
+    }
 
 
 def build_row(
@@ -81,12 +121,15 @@ def build_row(
         "status": status,
         "method_status": str(result.status),
         "verified": bool(evaluation.converged),
+        **tolerance_checks(problem, evaluation),
         "message": result.message,
         "iterations": iterations,
         "wall_time_s": wall_time_s,
         "time_per_iter_s": wall_time_s / iterations if iterations > 0 else math.nan,
+        **attempt_columns(job, 0, wall_time_s if evaluation.converged else math.nan, [wall_time_s]),
         "limit_violation": evaluation.limit_violation,
         "q_dist_rad": evaluation.q_distance,
+        "negative_gap": False,  # set by the reference pass (bench/run/references.py)
     }
     for level in range(problem.n_levels):
         row[f"energy_l{level}"] = float(evaluation.level_energy[level])
@@ -101,6 +144,7 @@ def build_row(
         row[f"energy_gap_l{level}"] = (
             math.nan if reference is None else float(evaluation.level_energy[level]) - reference
         )
+        row[f"energy_ref_source_l{level}"] = "" if reference is None else KNOWN_SOURCE
     for i, target in enumerate(problem.targets):
         row[f"t{i}_frame"] = target.frame
         row[f"t{i}_target_mm"] = format_vector(np.asarray(target.position) * mm)
@@ -111,7 +155,7 @@ def build_row(
             if target.has_orientation
             else math.nan
         )
-    row["q0_rad"] = format_vector(problem.q0)
+    row["q0_rad"] = format_vector(job.solved.q0)
     row["q_final_rad"] = format_vector(result.q)
     if job.record_traces:
         row |= _traces(job, result)

@@ -4,6 +4,7 @@ becomes a row."""
 
 from __future__ import annotations
 
+import math
 import time
 import traceback
 from collections.abc import Mapping
@@ -14,10 +15,12 @@ from typing import Any
 import numpy as np
 
 from ikbench.bench.results import parse_vector
-from ikbench.bench.run.job import Job
-from ikbench.bench.run.rows import build_row
-from ikbench.methods import method_origin
-from ikbench.problems import Result, Status, evaluate
+from ikbench.bench.run.job import REPEAT_BELOW_S, Job
+from ikbench.bench.run.rows import attempt_columns, build_row
+from ikbench.methods import UnknownMethodError, get_method_class, method_origin
+from ikbench.methods.framework.capabilities import capabilities_of
+from ikbench.problems import Problem, Result, Status, evaluate
+from ikbench.problems.generation import random_configuration
 
 
 @dataclass
@@ -50,7 +53,7 @@ def describe_method(job: Job) -> str:
 
 def verdict(result: Result, converged: bool, finite: bool) -> Status:
     """The harness status: ``converged`` only when the common evaluator says so."""
-    if result.status in (Status.ERROR, Status.TIMEOUT):
+    if result.status in (Status.ERROR, Status.TIMEOUT, Status.NOT_APPLICABLE):
         return Status(result.status)
     if not finite:
         return Status.DIVERGED
@@ -64,7 +67,7 @@ def verdict(result: Result, converged: bool, finite: bool) -> Status:
 def judge(job: Job, result: Result, wall_time_s: float) -> Solve:
     """The Solve of a checked result: the common evaluator's verdict and the row."""
     result.wall_time_s = wall_time_s
-    evaluation = evaluate(job.problem, result.q)
+    evaluation = evaluate(job.solved, result.q)
     result.evaluation = evaluation
     status = verdict(result, evaluation.converged, evaluation.finite)
     return Solve(job, result, build_row(job, result, evaluation, wall_time_s, str(status)))
@@ -73,7 +76,7 @@ def judge(job: Job, result: Result, wall_time_s: float) -> Solve:
 def unfinished(job: Job, status: Status, message: str, wall_time_s: float) -> Solve:
     """The Solve of a job that produced no result (an exception, a malformed result, a
     timeout, a dead worker): status and message as given, judged at q0."""
-    q0 = np.array(job.problem.q0, dtype=float)
+    q0 = np.array(job.solved.q0, dtype=float)
     return judge(job, Result(q=q0, status=status, iterations=0, message=message), wall_time_s)
 
 
@@ -123,16 +126,109 @@ def judge_outcome(job: Job, outcome: Any, wall_time_s: float) -> Solve:
     return unfinished(job, Status.ERROR, message, wall_time_s)
 
 
-def solve_one(job: Job) -> Solve:
-    """Solve ``job`` with a fresh method instance; exceptions are recorded, never raised."""
+def refused_solve(job: Job) -> Solve | None:
+    """The ``not_applicable`` Solve of a job outside the method's declared capabilities (an
+    ``error`` one if the method is unknown, e.g. a plugin a worker could not load), else
+    None."""
+    try:
+        refusal = capabilities_of(get_method_class(job.variant.name)).refusal(job.problem)
+    except UnknownMethodError as exc:
+        return judge_outcome(job, exc, 0.0)
+    if refusal:
+        return unfinished(job, Status.NOT_APPLICABLE, f"{describe_method(job)} {refusal}", 0.0)
+    return None
+
+
+def solve_once(job: Job) -> Solve:
+    """Solve ``job.solved`` with a fresh method instance, timed around ``solve`` alone;
+    exceptions are recorded, never raised. A problem outside the method's capabilities is a
+    ``not_applicable`` row, not a solve."""
+    refused = refused_solve(job)
+    if refused is not None:
+        return refused
     try:
         method = job.variant.create()
     except Exception as exc:  # a method that cannot even be built is an error row
         return judge_outcome(job, exc, 0.0)
     start = time.perf_counter()
     try:
-        outcome = method.solve(job.problem)
+        outcome = method.solve(job.solved)
     except Exception as exc:
         outcome = exc
     wall = time.perf_counter() - start
     return judge_outcome(job, outcome, wall)
+
+
+def restart_configuration(problem: Problem, attempt: int) -> np.ndarray:
+    """The start of restart ``attempt`` (>= 1) of ``problem``: a configuration drawn within
+    the limits from a generator seeded by the problem's hash, the same for every method."""
+    seed = np.random.SeedSequence(int(problem.content_hash(), 16), spawn_key=(attempt,))
+    return random_configuration(problem.robot, np.random.default_rng(seed))
+
+
+MAX_STARTS = 10_000  # a budget's hard cap on starts
+
+
+def _hopeless(solve: Solve) -> bool:
+    """Whether another start cannot help: the method cannot take the problem, or failed
+    before it began."""
+    status = solve.row["status"]
+    return status == Status.NOT_APPLICABLE or (
+        status == Status.ERROR and solve.result.wall_time_s == 0
+    )
+
+
+def _best(solves: list[Solve]) -> Solve:
+    """The verified solve, else the one with the lowest energies (level by level)."""
+    for solve in solves:
+        if solve.row["verified"]:
+            return solve
+    finite = [s for s in solves if np.all(np.isfinite(s.result.evaluation.level_energy))]
+    return min(finite, key=lambda s: tuple(s.result.evaluation.level_energy), default=solves[-1])
+
+
+def _starts(job: Job, count: int | None = None) -> list[Solve]:
+    """Solves of the job from q0 and then from restarts, until one is verified, the budget
+    is spent, the restarts are used up, or ``count`` starts are made."""
+    attempts, solves, spent = job.attempts, [], 0.0
+    unbounded = attempts.budget_s is not None and not attempts.restarts
+    limit = count or (MAX_STARTS if unbounded else attempts.restarts + 1)
+    while len(solves) < limit:
+        start = None if not solves else restart_configuration(job.problem, len(solves))
+        solves.append(solve_once(job if start is None else job.starting_at(start)))
+        spent += solves[-1].result.wall_time_s
+        if count is None and (solves[-1].row["verified"] or _hopeless(solves[-1])):
+            break
+        if count is None and attempts.budget_s is not None and spent >= attempts.budget_s:
+            break
+    return solves
+
+
+def solve_one(job: Job) -> Solve:
+    """Solve ``job`` as its :class:`Attempts` say; the row is the verified start's (else
+    the best one's), with the job's totals: ``wall_time_s`` and ``iterations`` over every
+    start, ``restarts``, ``time_to_success_s`` (solve time until the verified start ended),
+    and, for timing repeats, the median over the runs and their spread."""
+    first = _starts(job)
+    if not job.attempts.restarting and job.attempts.repeat <= 1:
+        return first[0]
+    runs = [first]
+    total = sum(s.result.wall_time_s for s in first)
+    if job.attempts.repeat > 1 and total < REPEAT_BELOW_S:
+        runs += [_starts(job, len(first)) for _ in range(job.attempts.repeat - 1)]
+    best = _best(first)
+    totals = [sum(s.result.wall_time_s for s in run) for run in runs]
+    success = (
+        [sum(s.result.wall_time_s for s in run[: first.index(best) + 1]) for run in runs]
+        if best.row["verified"]
+        else [math.nan]
+    )
+    iterations = sum(s.result.iterations for s in first)
+    wall = float(np.median(totals))
+    best.row.update(
+        iterations=iterations,
+        wall_time_s=wall,
+        time_per_iter_s=wall / iterations if iterations > 0 else math.nan,
+        **attempt_columns(job, len(first) - 1, float(np.median(success)), totals),
+    )
+    return best

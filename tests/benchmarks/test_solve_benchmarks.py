@@ -33,6 +33,8 @@ def test_solve(benchmark, ikbench_case, ikbench_variant, ikbench_timing, ikbench
     benchmark.extra_info.update(info)
     json.dumps(info)  # must serialise into --benchmark-json / --benchmark-autosave
     row = solve.row
+    if row["status"] == Status.NOT_APPLICABLE:
+        pytest.skip(row["message"])
     assert row["status"] != Status.ERROR, row["message"]
     assert row["status"] in set(Status)
     assert row["verified"] == (row["status"] == Status.CONVERGED)

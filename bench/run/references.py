@@ -1,0 +1,126 @@
+"""The best known optimum of every level, after the solves, on the run's workers.
+
+A problem whose optimum is known (reachable and pose targets: zero; the paper's analytic
+V1*) costs nothing. For every other problem, one task on the run's executor solves the
+SciPy reference (:func:`ikbench.problems.reference.solve_reference`, cached) and polishes
+every verified final configuration of the run with it
+(:func:`ikbench.problems.reference.best_known`); the rows then get ``energy_ref_l{L}``,
+``energy_gap_l{L}`` and ``energy_ref_source_l{L}`` (which gave the best known value).
+
+A verified row's gap below minus twice the level's slack (the slack under which the reference
+solver holds higher levels, :func:`ikbench.problems.reference.level_slack`) is a defect of the
+reference (a method reached lower than the best known solution while meeting the higher
+levels to its own tolerance), counted in :class:`ReferencePass` and flagged in the report,
+never read as a method beating the optimum.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ikbench.bench.results import parse_vector
+from ikbench.bench.run.batch import progress_bar
+from ikbench.bench.run.executors import Executor
+from ikbench.bench.run.solve import Solve
+from ikbench.problems import Problem
+from ikbench.problems.reference import BestKnown, best_known, level_slack, needs_reference
+
+
+@dataclass(frozen=True)
+class ReferenceTask:
+    """One problem (``key``: id and content hash) and the labelled finals (q, rad) of its
+    verified solves."""
+
+    key: tuple[str, str]
+    problem: Problem
+    finals: tuple[tuple[str, np.ndarray], ...]
+
+
+@dataclass(frozen=True)
+class ReferencePass:
+    """What the reference pass did: problems solved, finals polished, wall time (s), and
+    verified rows whose gap is negative beyond the slack (defects of the reference)."""
+
+    problems: int
+    polished: int
+    wall_time_s: float
+    negative_gaps: int
+
+    def metadata(self, run_wall_s: float) -> dict[str, Any]:
+        """run.json entries, with the pass's share of the run's wall time."""
+        total = run_wall_s + self.wall_time_s
+        return {
+            "reference_problems": self.problems,
+            "reference_polished_finals": self.polished,
+            "reference_wall_s": round(self.wall_time_s, 3),
+            "reference_negative_gaps": self.negative_gaps,
+            "reference_share_of_wall": round(self.wall_time_s / total, 4) if total > 0 else 0.0,
+        }
+
+
+def problem_key(solve: Solve) -> tuple[str, str]:
+    """The problem of a solve: its id and content hash."""
+    return solve.job.problem.id, str(solve.row["problem_hash"])
+
+
+def reference_tasks(solves: Sequence[Solve]) -> list[ReferenceTask]:
+    """One task per distinct problem that needs a reference, in first-seen order."""
+    finals: dict[tuple[str, str], list[tuple[str, np.ndarray]]] = {}
+    problems: dict[tuple[str, str], Problem] = {}
+    for solve in solves:
+        problem = solve.job.problem
+        if not needs_reference(problem):
+            continue
+        key = problem_key(solve)
+        problems.setdefault(key, problem)
+        entries = finals.setdefault(key, [])
+        if solve.row["verified"]:
+            entries.append((solve.row["method_label"], parse_vector(solve.row["q_final_rad"])))
+    return [ReferenceTask(key, problems[key], tuple(finals[key])) for key in problems]
+
+
+def solve_task(task: ReferenceTask) -> BestKnown:
+    """The best known optima of one task's problem (run on a worker)."""
+    return best_known(task.problem, task.finals)
+
+
+def apply_best_known(row: dict[str, Any], problem: Problem, best: BestKnown) -> bool:
+    """Set the row's reference, gap and source columns of every level from ``best``;
+    whether the row is verified with a gap below minus twice the level's slack."""
+    negative = False
+    for level, (value, source) in enumerate(zip(best.level_energy, best.source, strict=True)):
+        row[f"energy_ref_source_l{level}"] = source
+        if value is None:
+            row[f"energy_ref_l{level}"] = row[f"energy_gap_l{level}"] = math.nan
+            continue
+        gap = float(row[f"energy_l{level}"]) - float(value)
+        row[f"energy_ref_l{level}"], row[f"energy_gap_l{level}"] = float(value), gap
+        negative |= gap < -2 * level_slack(problem, level, float(value))
+    row["negative_gap"] = negative = negative and bool(row["verified"])
+    return negative
+
+
+def complete_references(
+    solves: Sequence[Solve], executor: Executor, *, quiet: bool = False
+) -> ReferencePass:
+    """Fill every row's reference columns, the unknown optima solved on ``executor``."""
+    start = time.perf_counter()
+    tasks = reference_tasks(solves)
+    by_problem: dict[tuple[str, str], list[Solve]] = {}
+    for solve in solves:
+        by_problem.setdefault(problem_key(solve), []).append(solve)
+    polished = negative = 0
+    results: Iterator[BestKnown] = executor.map(solve_task, tasks)
+    with progress_bar(len(tasks), quiet=quiet, description="references") as bar:
+        for task, best in zip(tasks, results, strict=True):
+            for solve in by_problem[task.key]:
+                negative += apply_best_known(solve.row, task.problem, best)
+            polished += best.polished
+            bar.update()
+    return ReferencePass(len(tasks), polished, time.perf_counter() - start, negative)

@@ -1,0 +1,77 @@
+"""What a method can take. A problem outside a method's capabilities gets a
+``not_applicable`` row (no solve, no timing), counted apart from failures."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from ikbench.problems import Problem
+
+Priorities = Literal["strict", "weighted", "none"]
+LimitHandling = Literal["clamp", "wrap", "constraint", "reject", "ignore"]
+
+
+@dataclass(frozen=True)
+class Capabilities:
+    """The problems a method can express, and how it goes about them.
+
+    Attributes:
+        max_targets: Most targets it takes (None: any number).
+        max_levels: Most priority levels it takes (None: any number).
+        priorities: ``strict`` (lexicographic: a lower level never costs a higher one),
+            ``weighted`` (levels traded by weights or a schedule) or ``none``.
+        position_only: Whether it takes position-only targets.
+        manifold: Whether it takes continuous joints (configurations on a manifold).
+        floating_base: Whether it takes a free-flyer root joint.
+        joint_limits: How it treats joint limits: ``clamp`` (Section 6.2, the shared
+            driver's policy), ``wrap``, ``constraint`` (inside its optimisation), ``reject``
+            (refuses an out-of-range result) or ``ignore``.
+        own_loop: Whether it iterates in compiled code with its own stopping test (its
+            iterations are its own; no per-iteration trace).
+    """
+
+    max_targets: int | None = None
+    max_levels: int | None = None
+    priorities: Priorities = "strict"
+    position_only: bool = True
+    manifold: bool = True
+    floating_base: bool = True
+    joint_limits: LimitHandling = "clamp"
+    own_loop: bool = False
+
+    def refusal(self, problem: Problem) -> str:
+        """Why ``problem`` is outside these capabilities ("" if it is not)."""
+        robot, targets = problem.robot, problem.targets
+        if self.max_targets is not None and len(targets) > self.max_targets:
+            return f"takes at most {self.max_targets} target(s); the problem has {len(targets)}"
+        if self.max_levels is not None and problem.n_levels > self.max_levels:
+            return f"takes at most {self.max_levels} level(s); the problem has {problem.n_levels}"
+        if not self.position_only and any(t.rotation is None for t in targets):
+            return "takes full-pose targets only; the problem has a position-only target"
+        if not self.floating_base and robot.has_floating_base:
+            return f"takes no floating base; robot {robot.name!r} has one"
+        if not self.manifold and not robot.is_vector_space and not robot.has_floating_base:
+            return f"takes no continuous joints; robot {robot.name!r} has some"
+        return ""
+
+    def summary(self) -> str:
+        """One line for ``ikbench list``."""
+        targets = "any" if self.max_targets is None else str(self.max_targets)
+        levels = "any" if self.max_levels is None else str(self.max_levels)
+        kinds = "full pose and position" if self.position_only else "full pose"
+        extras = [name for name in ("manifold", "floating_base") if getattr(self, name)]
+        loop = "own compiled loop" if self.own_loop else "shared driver"
+        return (
+            f"targets: {targets} ({kinds}); levels: {levels}, {self.priorities} priority; "
+            f"joint limits: {self.joint_limits}; {', '.join(extras) or 'plain joints only'}; {loop}"
+        )
+
+
+DEFAULT_CAPABILITIES = Capabilities()
+
+
+def capabilities_of(method_cls: Any) -> Capabilities:
+    """A method class's declared capabilities (a plugin without any: the defaults)."""
+    declared = getattr(method_cls, "capabilities", None)
+    return declared if isinstance(declared, Capabilities) else DEFAULT_CAPABILITIES
