@@ -8,9 +8,8 @@ is its spring energy V_l (Eq. 20).
 
 Damped pseudo-inverse (Nakamura & Hanafusa 1986; Wampler 1986):
 ``X^# y = X^T (X X^T + lambda^2 I)^{-1} y``, computed with a Cholesky factorization
-(``scipy.linalg.cho_factor``/``cho_solve``), never an explicit inverse; when ``lambda = 0``
-and ``X X^T`` is singular the minimum-norm least-squares solution (``scipy.linalg.lstsq``,
-SVD) is used instead.
+(compiled, in place), never an explicit inverse; when ``lambda = 0`` and ``X X^T`` is
+singular the minimum-norm least-squares solution (LAPACK ``gelsd``, SVD) is used instead.
 
 ``variant="siciliano"`` -- the recursive form of Siciliano & Slotine (1991), any number
 of levels::
@@ -27,8 +26,9 @@ damped inverse: ``dq = sum_l P_{l-1} A_l^# b_l`` (two levels:
 ``P_l`` is the exact orthogonal projector onto the null space of the stacked levels
 0..l (the recursive update of Baerlocher & Boulic 2004 is exact for orthogonal
 projectors); ``(A_l P_{l-1})^+ (A_l P_{l-1}) = V_r V_r^T`` from an SVD, with singular
-values below ``RANK_RCOND`` times the largest treated as zero. Only the task inverses
-are damped.
+values below ``RANK_RCOND`` times the largest treated as zero (LAPACK ``gesdd``). Only the
+task inverses are damped. The whole iteration after Pinocchio's pass is one compiled call,
+:func:`dls_iteration`.
 
 Damping rules (``damping_rule``), applied per level to the matrix being inverted
 (``X = A_l P_{l-1}`` or ``A_l``), with ``lambda_max^2 = damping_factor * delta`` (delta =
@@ -59,55 +59,197 @@ same damped lexicographic least squares), which the tests check.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_factor, cho_solve, lstsq, svd
 
-from ikbench.methods.framework.driver import iterate
+from ikbench.methods.framework.damped_step import cholesky_solve
+from ikbench.methods.framework.driver import (
+    CONTINUE,
+    DQ,
+    N_LOOP_SLOTS,
+    begin_iteration,
+    end_iteration,
+    iterate_compiled,
+    method_buffers,
+)
 from ikbench.methods.framework.protocol import Method, Parameter
-from ikbench.methods.framework.weighted_levels import WeightedLevels, cap_step
 from ikbench.problems import Problem, Result, TaskStack
+from ikbench.problems.compiled import fseg, inline, iseg, jit
+from ikbench.problems.kinematics import DIMS, LEVEL_ENERGY, E, J
 
 NUMERIC_PARAMETERS = ("damping_factor", "threshold", "gain", "max_step")
 RANK_RCOND = 1e-10  # relative singular-value cut-off of the null-space projectors
+RULES = ("fixed", "manipulability", "sigma_min", "energy")  # codes 0-3 in the kernel
+FIXED, MANIPULABILITY, SIGMA_MIN, ENERGY = range(4)
+
+# Slots of the method's own segments. PARAMS: lambda_max^2, eps, gain, max_step; FLAGS:
+# rule code, Chiaverini variant; LEVEL_PTR/LEVEL_ROWS/SQRT_SPRING: each level's weighted rows
+# (CSR-style) and sqrt(K) of them; then the work spaces.
+PARAMS, FLAGS, LEVEL_PTR, LEVEL_ROWS, SQRT_SPRING, PROJECTOR, WORK = range(
+    N_LOOP_SLOTS, N_LOOP_SLOTS + 7
+)
 
 
-def damped_solve(X: np.ndarray, y: np.ndarray, lambda_sq: float) -> np.ndarray:
-    """``X^T (X X^T + lambda^2 I)^{-1} y`` by Cholesky; min-norm least squares if singular."""
-    gram = X @ X.T
-    gram.flat[:: gram.shape[0] + 1] += lambda_sq
-    try:
-        return X.T @ cho_solve(cho_factor(gram, check_finite=False), y, check_finite=False)
-    except LinAlgError:
-        return lstsq(X, y, check_finite=False)[0]
+@inline
+def _product(A, B, out):
+    """out = A B (explicit loops; small matrices)."""
+    for i in range(A.shape[0]):
+        for j in range(B.shape[1]):
+            s = 0.0
+            for k in range(A.shape[1]):
+                s += A[i, k] * B[k, j]
+            out[i, j] = s
 
 
-def singular_values(X: np.ndarray) -> np.ndarray:
-    """All m singular values of an m x n matrix (zeros appended when m > n)."""
-    s = svd(X, compute_uv=False, check_finite=False)
-    return np.concatenate([s, np.zeros(max(0, X.shape[0] - s.size))])
+@jit
+def damped_solve(X, y, lambda_sq, gram, out):
+    """``out = X^T (X X^T + lambda^2 I)^{-1} y`` by Cholesky; min-norm least squares
+    (LAPACK gelsd) if ``X X^T + lambda^2 I`` is not positive definite. ``gram``: m*m work."""
+    m, n = X.shape
+    for i in range(m):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += X[i, k] * X[j, k]
+            gram[i * m + j] = s
+        gram[i * m + i] += lambda_sq
+    z = y.copy()
+    if cholesky_solve(gram, m, z):
+        for k in range(n):
+            s = 0.0
+            for i in range(m):
+                s += X[i, k] * z[i]
+            out[k] = s
+    else:
+        out[:] = np.linalg.lstsq(X, y)[0]
 
 
-def damping_sq(X: np.ndarray, rule: str, lambda_max_sq: float, eps: float) -> float:
-    """lambda^2 for the matrix X under ``rule`` (see the module docstring)."""
-    if rule in ("fixed", "energy"):
+@jit
+def damping_sq(X, rule, lambda_max_sq, eps):
+    """lambda^2 for the matrix X under the rule code (see the module docstring)."""
+    if rule == FIXED or rule == ENERGY:
         return lambda_max_sq
-    s = singular_values(X)
-    if rule == "sigma_min":
-        sigma_min = float(s.min(initial=np.inf))
+    m, n = X.shape
+    s = np.zeros(m)  # all m singular values, zeros when m > n
+    s[: min(m, n)] = np.linalg.svd(X, full_matrices=False)[1]
+    if rule == SIGMA_MIN:
+        sigma_min = s.min() if m > 0 else np.inf
         return (1.0 - (sigma_min / eps) ** 2) * lambda_max_sq if sigma_min < eps else 0.0
-    # manipulability: compare w / w_0 = prod(s_i / eps) without overflow
-    ratio = float(np.prod(s / eps))
+    ratio = 1.0  # manipulability: w / w_0 = prod(s_i / eps), without overflow
+    for value in s:
+        ratio *= value / eps
     return lambda_max_sq * (1.0 - ratio) ** 4 if ratio < 1.0 else 0.0
 
 
-def project_out(P: np.ndarray, X: np.ndarray) -> None:
-    """``P <- P - X^+ X`` in place, X = A P (exact orthogonal projector update)."""
+@jit
+def project_out(P, X):
+    """``P <- P - X^+ X`` in place, X = A P (exact orthogonal projector update, SVD)."""
     if X.shape[0] == 0:
         return
-    _, s, vt = svd(X, full_matrices=False, check_finite=False)
+    _, s, vt = np.linalg.svd(X, full_matrices=False)
     if s.size == 0 or s[0] == 0.0:
         return
-    v = vt[s > RANK_RCOND * s[0]]
-    P -= v.T @ v
+    n = P.shape[0]
+    for a in range(n):
+        for b in range(n):
+            total = 0.0
+            for i in range(s.size):
+                if s[i] > RANK_RCOND * s[0]:
+                    total += vt[i, a] * vt[i, b]
+            P[a, b] -= total
+
+
+@jit
+def dls_iteration(sf, si, mf, mi):
+    """Iteration k of damped least squares with null-space priority after Pinocchio's pass:
+    the Siciliano-Slotine recursion (or Chiaverini's form) over the levels, ``gamma dq``
+    capped at ``max_step``. Returns a status code."""
+    status = begin_iteration(sf, si, mf, mi)
+    if status != CONTINUE:
+        return status
+    dims = iseg(si, DIMS)
+    m, n = dims[0], dims[1]
+    jacobian, e = fseg(sf, si, J).reshape((m, n)), fseg(sf, si, E)
+    level_energy = fseg(sf, si, LEVEL_ENERGY)
+    lambda_max_sq, eps, gain, max_step = fseg(mf, mi, PARAMS)[:4]
+    rule, chiaverini = iseg(mi, FLAGS)[0], iseg(mi, FLAGS)[1]
+    ptr, rows, weights = iseg(mi, LEVEL_PTR), iseg(mi, LEVEL_ROWS), fseg(mf, mi, SQRT_SPRING)
+    P, dq, work = fseg(mf, mi, PROJECTOR).reshape((n, n)), fseg(mf, mi, DQ), fseg(mf, mi, WORK)
+    P[:, :] = 0.0
+    for j in range(n):
+        P[j, j] = 1.0
+    dq[:] = 0.0
+    n_levels = ptr.size - 1
+    for level in range(n_levels):
+        start, size = ptr[level], ptr[level + 1] - ptr[level]
+        if size == 0:
+            continue
+        A = work[: size * n].reshape((size, n))
+        X = work[m * n : m * n + size * n].reshape((size, n))
+        b, solution = work[2 * m * n : 2 * m * n + size], work[2 * m * n + m : 2 * m * n + m + n]
+        gram = work[2 * m * n + m + n :]
+        for i in range(size):
+            r, w = rows[start + i], weights[start + i]
+            for c in range(n):
+                A[i, c] = jacobian[r, c] * w
+            b[i] = e[r] * w
+        _product(A, P, X)  # A_l P_{l-1}
+        energy_term = 0.5 * level_energy[level] if rule == ENERGY else 0.0
+        if chiaverini:
+            damped_solve(
+                A, b, damping_sq(A, rule, lambda_max_sq, eps) + energy_term, gram, solution
+            )
+            for a in range(n):
+                s = 0.0
+                for c in range(n):
+                    s += P[a, c] * solution[c]
+                dq[a] += s
+        else:
+            for i in range(size):
+                s = 0.0
+                for c in range(n):
+                    s += A[i, c] * dq[c]
+                b[i] -= s
+            damped_solve(
+                X, b, damping_sq(X, rule, lambda_max_sq, eps) + energy_term, gram, solution
+            )
+            for a in range(n):
+                dq[a] += solution[a]
+        if level < n_levels - 1:
+            project_out(P, X)
+    _cap_step(dq, gain, max_step)
+    return end_iteration(sf, si, mf, mi)
+
+
+@inline
+def _cap_step(delta_q, gain, max_step):
+    """delta_q <- gain delta_q, scaled so that its largest joint step is at most max_step
+    (rad or length unit; 0 = no cap), the direction kept."""
+    largest = 0.0
+    for j in range(delta_q.size):
+        delta_q[j] = gain * delta_q[j]
+        largest = max(largest, abs(delta_q[j]))
+    if max_step > 0.0 and largest > max_step:
+        for j in range(delta_q.size):
+            delta_q[j] *= max_step / largest
+
+
+def dls_segments(problem: Problem, stack: TaskStack, params: dict) -> list:
+    """The method's segments: parameters, each level's weighted rows (spring > 0) and their
+    sqrt(K), the projector and the work space."""
+    values = {k: float(params[k]) for k in NUMERIC_PARAMETERS}
+    lambda_max_sq = values["damping_factor"] * problem.damping
+    eps = values["threshold"] * np.sqrt(lambda_max_sq)
+    weighted = stack.spring > 0.0
+    rows = [np.flatnonzero((stack.row_level == lv) & weighted) for lv in range(problem.n_levels)]
+    m, n = stack.n_rows, problem.robot.nv
+    return [
+        (PARAMS, np.array([lambda_max_sq, eps, values["gain"], values["max_step"]])),
+        (FLAGS, np.array([RULES.index(params["damping_rule"]), params["variant"] == "chiaverini"])),
+        (LEVEL_PTR, np.cumsum([0] + [r.size for r in rows]).astype(np.int64)),
+        (LEVEL_ROWS, np.concatenate([*rows, np.zeros(0, dtype=np.int64)]).astype(np.int64)),
+        (SQRT_SPRING, np.sqrt(stack.spring[np.concatenate([*rows, np.zeros(0, dtype=int)])])),
+        (PROJECTOR, np.zeros(n * n)),
+        (WORK, np.zeros(2 * m * n + m + n + m * m)),
+    ]
 
 
 class DlsNullspace(Method):
@@ -144,36 +286,8 @@ class DlsNullspace(Method):
     }
 
     def solve(self, problem: Problem) -> Result:
-        values = {k: float(self.params[k]) for k in NUMERIC_PARAMETERS}
-        rule, chiaverini = self.params["damping_rule"], self.params["variant"] == "chiaverini"
-        energy_rule = rule == "energy"
-        lambda_max_sq = values["damping_factor"] * problem.damping
-        eps = values["threshold"] * np.sqrt(lambda_max_sq)
-        gain, max_step = values["gain"], values["max_step"]
         stack = TaskStack(problem)
-        levels = WeightedLevels(stack)
-        n = problem.robot.nv
-        projector = np.empty((n, n))
-        delta_q = np.empty(n)
-        last_level = problem.n_levels - 1
-
-        def step(q: np.ndarray, stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
-            levels.update(stack)
-            projector[:] = np.eye(n)
-            delta_q[:] = 0.0
-            for level, (A, b) in enumerate(zip(levels.A, levels.b, strict=True)):
-                if A.shape[0] == 0:
-                    continue
-                projected = A @ projector
-                energy_term = 0.5 * level_energy[level] if energy_rule else 0.0
-                if chiaverini:
-                    lambda_sq = damping_sq(A, rule, lambda_max_sq, eps) + energy_term
-                    delta_q[:] += projector @ damped_solve(A, b, lambda_sq)
-                else:
-                    lambda_sq = damping_sq(projected, rule, lambda_max_sq, eps) + energy_term
-                    delta_q[:] += damped_solve(projected, b - A @ delta_q, lambda_sq)
-                if level < last_level:
-                    project_out(projector, projected)
-            return cap_step(gain * delta_q, max_step)
-
-        return iterate(problem, step, stack=stack, info={"damping": lambda_max_sq})
+        segments = dls_segments(problem, stack, self.params)
+        buffers = method_buffers(problem, segments)
+        info = {"damping": float(buffers.view(PARAMS)[0])}
+        return iterate_compiled(problem, stack, dls_iteration, buffers, info)

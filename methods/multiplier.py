@@ -21,59 +21,95 @@ is our generalization, the paper has two levels.
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from ikbench.methods.framework.damped_step import (
     DELTA_PARAMETER,
-    DampedSpringStep,
+    N_DAMPED_SLOTS,
+    damped_segments,
+    packed_damped_step,
     resolve_delta,
 )
-from ikbench.methods.framework.driver import iterate
+from ikbench.methods.framework.driver import (
+    CONTINUE,
+    NOT_POSITIVE_DEFINITE,
+    begin_iteration,
+    end_iteration,
+    iterate_compiled,
+    method_buffers,
+)
 from ikbench.methods.framework.protocol import Method, Parameter
 from ikbench.problems import Problem, Result, TaskStack
+from ikbench.problems.compiled import exp3, fseg, iseg, jit, log3, matmul3, matmul3_transposed
+from ikbench.problems.kinematics import DESIRED, FRAME_ROTATION, SPRING, E
+
+# Slots of the method's own segments. CONSTRAINED: per target with a multiplier, its index,
+# first row and whether it has an orientation; LAMBDA_POS: 3 values (length unit) and
+# LAMBDA_ROT: a rotation (row-major) per such target; WORK: alpha, then scratch.
+CONSTRAINED, LAMBDA_POS, LAMBDA_ROT, E_PRIME, WORK = range(N_DAMPED_SLOTS, N_DAMPED_SLOTS + 5)
 
 
-class MultiplierStep:
-    """The step of Eq. 26-27 on e' (Eq. 31), and the multipliers of Eq. 41.
+@jit
+def multiplier_iteration(sf, si, mf, mi):
+    """Iteration k of the multiplier method after Pinocchio's pass (Eq. 26-27, 31, 41).
 
-    Attributes:
-        constrained: (target index, first row, desired rotation or None) of every target
-            that carries a multiplier.
-        lambda_pos: Position part of each multiplier, length unit.
-        lambda_rot: Orientation part of each multiplier, a rotation Lambda_k.
+    e' = e + lambda on positions and log3(Lambda_k R_d R^T) on orientations, the step on e'
+    with V = 1/2 e'^T K e', then lambda += alpha e_pos and Lambda <- exp3(alpha e_rot) Lambda.
+    Returns a status code.
     """
+    status = begin_iteration(sf, si, mf, mi)
+    if status != CONTINUE:
+        return status
+    e, spring = fseg(sf, si, E), fseg(sf, si, SPRING)
+    desired, rotations = fseg(sf, si, DESIRED), fseg(sf, si, FRAME_ROTATION)
+    constrained, lambda_pos = iseg(mi, CONSTRAINED), fseg(mf, mi, LAMBDA_POS)
+    lambda_rot, e_prime, work = fseg(mf, mi, LAMBDA_ROT), fseg(mf, mi, E_PRIME), fseg(mf, mi, WORK)
+    alpha, shifted, error, scratch = work[0], work[1:10], work[10:19], work[19:40]
+    e_prime[:] = e
+    for j in range(constrained.size // 3):
+        i, s, oriented = constrained[3 * j], constrained[3 * j + 1], constrained[3 * j + 2]
+        for k in range(3):
+            e_prime[s + k] += lambda_pos[3 * j + k]
+        if oriented:
+            matmul3(lambda_rot[9 * j : 9 * j + 9], desired[12 * i : 12 * i + 9], shifted)
+            matmul3_transposed(shifted, rotations[9 * i : 9 * i + 9], error)
+            log3(error, e_prime[s + 3 : s + 6], scratch)
+    energy = 0.0
+    for r in range(e.size):
+        energy += spring[r] * e_prime[r] * e_prime[r]
+    if not packed_damped_step(sf, si, mf, mi, spring, e_prime, 0.5 * energy):
+        return NOT_POSITIVE_DEFINITE
+    for j in range(constrained.size // 3):
+        s, oriented = constrained[3 * j + 1], constrained[3 * j + 2]
+        for k in range(3):
+            lambda_pos[3 * j + k] += alpha * e[s + k]
+        if oriented:
+            increment, turn = scratch[0:3], scratch[3:12]
+            for k in range(3):
+                increment[k] = alpha * e[s + 3 + k]
+            exp3(increment, turn)
+            shifted[:] = lambda_rot[9 * j : 9 * j + 9]
+            matmul3(turn, shifted, lambda_rot[9 * j : 9 * j + 9])
+    return end_iteration(sf, si, mf, mi)
 
-    def __init__(self, problem: Problem, stack: TaskStack, alpha: float, delta: float) -> None:
-        self.alpha = alpha
-        self.damped_step = DampedSpringStep(stack, delta)
-        lowest = problem.n_levels - 1
-        self.constrained = [
-            (i, stack.row_start[i], t.rotation)
-            for i, t in enumerate(problem.targets)
-            if t.level < lowest or problem.n_levels == 1
-        ]
-        self.lambda_pos = [np.zeros(3) for _ in self.constrained]
-        self.lambda_rot = [np.eye(3) for _ in self.constrained]
-        self.e_prime = np.empty(stack.n_rows)
-        self.spring_column = stack.spring[:, None]
 
-    def __call__(
-        self, q: np.ndarray, stack: TaskStack, level_energy: np.ndarray, k: int
-    ) -> np.ndarray:
-        e, e_prime, spring = stack.e, self.e_prime, stack.spring
-        e_prime[:] = e
-        for j, (i, s, desired) in enumerate(self.constrained):
-            e_prime[s : s + 3] += self.lambda_pos[j]
-            if desired is not None:
-                frame_rotation = stack.frame_rotations[i]
-                e_prime[s + 3 : s + 6] = pin.log3(self.lambda_rot[j] @ desired @ frame_rotation.T)
-        energy = 0.5 * float(np.dot(spring * e_prime, e_prime))
-        delta_q = self.damped_step(stack.J, self.spring_column, e_prime, energy)
-        for j, (_, s, desired) in enumerate(self.constrained):
-            self.lambda_pos[j] += self.alpha * e[s : s + 3]
-            if desired is not None:
-                self.lambda_rot[j] = pin.exp3(self.alpha * e[s + 3 : s + 6]) @ self.lambda_rot[j]
-        return delta_q
+def multiplier_segments(problem: Problem, stack: TaskStack, alpha: float) -> list:
+    """The method's segments: the targets with a multiplier (every level but the lowest, or
+    all with one level), lambda_0 = 0 and Lambda_0 = I for each, e' and the work space."""
+    lowest = problem.n_levels - 1
+    constrained = [
+        (i, stack.row_start[i], t.rotation is not None)
+        for i, t in enumerate(problem.targets)
+        if t.level < lowest or problem.n_levels == 1
+    ]
+    work = np.zeros(40)
+    work[0] = alpha
+    return [
+        (CONSTRAINED, np.array(constrained, dtype=np.int64).reshape(-1)),
+        (LAMBDA_POS, np.zeros(3 * len(constrained))),
+        (LAMBDA_ROT, np.tile(np.eye(3).reshape(-1), len(constrained))),
+        (E_PRIME, np.zeros(stack.n_rows)),
+        (WORK, work),
+    ]
 
 
 class Multiplier(Method):
@@ -91,5 +127,7 @@ class Multiplier(Method):
     def solve(self, problem: Problem) -> Result:
         stack = TaskStack(problem)
         delta = resolve_delta(self.params["delta"], problem)
-        step = MultiplierStep(problem, stack, float(self.params["alpha"]), delta)
-        return iterate(problem, step, stack=stack, info={"delta": delta})
+        segments = damped_segments(problem.robot.nv, delta)
+        own = multiplier_segments(problem, stack, float(self.params["alpha"]))
+        buffers = method_buffers(problem, [*segments, *own])
+        return iterate_compiled(problem, stack, multiplier_iteration, buffers, {"delta": delta})

@@ -2,23 +2,47 @@
 
 Implements Eq. 15-16 with the damping of Eq. 26:
 ``q_{k+1} = q_k + D_k^{-1} J_k^T K e_k``, ``D_k = J_k^T K J_k + (V_k / 2 + delta) I_n``,
-``V_k = 1/2 e_k^T K e_k`` (Eq. 20), solved with a Cholesky factorization (LAPACK ``dposv``).
-All targets get their springs unscaled, whatever their level: this method ignores
-priorities and minimizes the total energy (QP1).
+``V_k = 1/2 e_k^T K e_k`` (Eq. 20), solved with a Cholesky factorization. All targets get
+their springs unscaled, whatever their level: this method ignores priorities and minimizes
+the total energy (QP1). The iteration after Pinocchio's pass is one compiled call,
+:func:`spring_iteration`.
 """
 
 from __future__ import annotations
 
-import numpy as np
-
 from ikbench.methods.framework.damped_step import (
     DELTA_PARAMETER,
-    DampedSpringStep,
+    damped_segments,
+    packed_damped_step,
     resolve_delta,
 )
-from ikbench.methods.framework.driver import iterate
+from ikbench.methods.framework.driver import (
+    CONTINUE,
+    NOT_POSITIVE_DEFINITE,
+    begin_iteration,
+    end_iteration,
+    iterate_compiled,
+    method_buffers,
+)
 from ikbench.methods.framework.protocol import Method
 from ikbench.problems import Problem, Result, TaskStack
+from ikbench.problems.compiled import fseg, jit
+from ikbench.problems.kinematics import LEVEL_ENERGY, SPRING, E
+
+
+@jit
+def spring_iteration(sf, si, mf, mi):
+    """Iteration k of Table 1 (Eq. 15, 20, 26, 27) after Pinocchio's pass; a status code."""
+    status = begin_iteration(sf, si, mf, mi)
+    if status != CONTINUE:
+        return status
+    energy = fseg(sf, si, LEVEL_ENERGY)
+    total = 0.0
+    for level in range(energy.size):
+        total += energy[level]
+    if not packed_damped_step(sf, si, mf, mi, fseg(sf, si, SPRING), fseg(sf, si, E), total):
+        return NOT_POSITIVE_DEFINITE
+    return end_iteration(sf, si, mf, mi)
 
 
 class Spring(Method):
@@ -33,10 +57,5 @@ class Spring(Method):
     def solve(self, problem: Problem) -> Result:
         stack = TaskStack(problem)
         delta = resolve_delta(self.params["delta"], problem)
-        damped_step = DampedSpringStep(stack, delta)
-        spring_column = stack.spring[:, None]
-
-        def step(q: np.ndarray, stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
-            return damped_step(stack.J, spring_column, stack.e, sum(level_energy.tolist()))
-
-        return iterate(problem, step, stack=stack, info={"delta": delta})
+        buffers = method_buffers(problem, damped_segments(problem.robot.nv, delta))
+        return iterate_compiled(problem, stack, spring_iteration, buffers, {"delta": delta})

@@ -27,16 +27,45 @@ unscaled energies.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ikbench.methods.framework.damped_step import (
     DELTA_PARAMETER,
-    DampedSpringStep,
+    N_DAMPED_SLOTS,
+    damped_segments,
+    packed_damped_step,
     resolve_delta,
 )
-from ikbench.methods.framework.driver import iterate
+from ikbench.methods.framework.driver import (
+    CONTINUE,
+    LOOP,
+    NOT_POSITIVE_DEFINITE,
+    begin_iteration,
+    end_iteration,
+    iterate_compiled,
+    method_buffers,
+)
 from ikbench.methods.framework.protocol import Method, Parameter
 from ikbench.problems import Problem, Result, TaskStack
+from ikbench.problems.compiled import fseg, inline, iseg, jit
+from ikbench.problems.kinematics import LEVEL_ENERGY, ROW_LEVEL, SPRING, E
+
+SCALINGS = ("uniform", "geometric", "sequential")  # codes 0, 1, 2 in the kernels
+
+# Slots of the method's own segments. STATE: zeta_k, zeta_0, decrement, ratio, V_{k-1}
+# (NaN before the first step); SCALING: the level_scaling code.
+STATE, SCALES, SCALED_SPRING, ZETA_TRACE, SCALING = range(N_DAMPED_SLOTS, N_DAMPED_SLOTS + 5)
+
+
+@jit
+def zeta_update(zeta, energy, previous_energy, zeta0, decrement, ratio):
+    """Eq. 34: shrink zeta by ``decrement * zeta0`` when the energy fell by less than 1 - ratio
+    (``previous_energy`` NaN: no previous step, zeta is kept)."""
+    if not math.isnan(previous_energy) and energy >= ratio * previous_energy:
+        return max(zeta - decrement * zeta0, 0.0)
+    return zeta
 
 
 def next_zeta(
@@ -48,9 +77,8 @@ def next_zeta(
     ratio: float,
 ) -> float:
     """Eq. 34: shrink zeta by ``decrement * zeta0`` when the energy fell by less than 1 - ratio."""
-    if previous_energy is not None and energy >= ratio * previous_energy:
-        return max(zeta - decrement * zeta0, 0.0)
-    return zeta
+    previous = math.nan if previous_energy is None else float(previous_energy)
+    return float(zeta_update(float(zeta), float(energy), previous, zeta0, decrement, ratio))
 
 
 def initial_zeta(zeta0: float, n_levels: int, scaling: str) -> float:
@@ -58,62 +86,76 @@ def initial_zeta(zeta0: float, n_levels: int, scaling: str) -> float:
     return zeta0 * max(1, n_levels - 1) if scaling == "sequential" else zeta0
 
 
+@jit
+def scales_of(zeta, scaling, out, zeta0):
+    """Spring scale of each level (``out``, one per level) under the scaling code; top = 1."""
+    out[0] = 1.0
+    for level in range(1, out.size):
+        if scaling == 0:
+            out[level] = zeta
+        elif scaling == 1:
+            out[level] = zeta**level
+        else:
+            out[level] = min(max(zeta - (level - 1) * zeta0, 0.0), zeta0)
+
+
 def level_scales(
     zeta: float, n_levels: int, scaling: str, out: np.ndarray, zeta0: float = 1.0
 ) -> np.ndarray:
     """Spring scale of each level under ``scaling`` (see the module docstring); top = 1."""
-    out[0] = 1.0
-    for level in range(1, n_levels):
-        if scaling == "uniform":
-            out[level] = zeta
-        elif scaling == "geometric":
-            out[level] = zeta**level
-        else:
-            out[level] = min(max(zeta - (level - 1) * zeta0, 0.0), zeta0)
+    scales_of(float(zeta), SCALINGS.index(scaling), out[:n_levels], float(zeta0))
     return out
 
 
-class ZetaStep:
-    """The step of Eq. 26-27 with K_k of Eq. 33, and the state of Eq. 34.
+@inline
+def _scale_springs(spring, scales, row_level, out):
+    for r in range(spring.size):
+        out[r] = spring[r] * scales[row_level[r]]
 
-    Attributes:
-        zeta: The schedule variable zeta_k.
-        previous_energy: The scaled energy V_{k-1} of the last step (None before the first).
-        scales: Spring scale of each level at zeta_k.
-        zeta_trace: zeta_k of every step taken.
+
+@jit
+def zeta_iteration(sf, si, mf, mi):
+    """Iteration k of the proposed method after Pinocchio's pass (Eq. 26-27, 33-34).
+
+    V_k = sum_l s_l V_l with the scales of zeta_k (Eq. 20, 33), the step with those springs,
+    then zeta_{k+1} by Eq. 34 and the scaled springs for it. Returns a status code.
     """
+    status = begin_iteration(sf, si, mf, mi)
+    if status != CONTINUE:
+        return status
+    state, scales = fseg(mf, mi, STATE), fseg(mf, mi, SCALES)
+    scaled = fseg(mf, mi, SCALED_SPRING)
+    zeta = state[0]
+    fseg(mf, mi, ZETA_TRACE)[iseg(mi, LOOP)[0]] = zeta  # zeta_k of step k
+    level_energy = fseg(sf, si, LEVEL_ENERGY)
+    energy = 0.0
+    for level in range(scales.size):
+        energy += level_energy[level] * scales[level]
+    if not packed_damped_step(sf, si, mf, mi, scaled, fseg(sf, si, E), energy):
+        return NOT_POSITIVE_DEFINITE
+    new_zeta = zeta_update(zeta, energy, state[4], state[1], state[2], state[3])
+    if new_zeta != zeta:
+        scales_of(new_zeta, iseg(mi, SCALING)[0], scales, state[1])
+        _scale_springs(fseg(sf, si, SPRING), scales, iseg(si, ROW_LEVEL), scaled)
+    state[0] = new_zeta
+    state[4] = energy
+    return end_iteration(sf, si, mf, mi)
 
-    def __init__(self, problem: Problem, stack: TaskStack, params: dict, delta: float) -> None:
-        self.zeta0 = float(params["zeta0"])
-        self.decrement = float(params["decrement"])
-        self.ratio = float(params["ratio"])
-        self.scaling = params["level_scaling"]
-        self.n_levels = problem.n_levels
-        self.damped_step = DampedSpringStep(stack, delta)
-        self.zeta = initial_zeta(self.zeta0, self.n_levels, self.scaling)
-        self.previous_energy: float | None = None
-        self.scales = level_scales(
-            self.zeta, self.n_levels, self.scaling, np.ones(self.n_levels), self.zeta0
-        )
-        self.scaled_spring = (stack.spring * self.scales[stack.row_level])[:, None]
-        self.zeta_trace: list[float] = []
 
-    def __call__(
-        self, q: np.ndarray, stack: TaskStack, level_energy: np.ndarray, k: int
-    ) -> np.ndarray:
-        zeta = self.zeta
-        self.zeta_trace.append(zeta)
-        energy = float(np.dot(level_energy, self.scales))  # V_k with K_k (Eq. 20, 33)
-        delta_q = self.damped_step(stack.J, self.scaled_spring, stack.e, energy)
-        new_zeta = next_zeta(
-            zeta, energy, self.previous_energy, self.zeta0, self.decrement, self.ratio
-        )
-        if new_zeta != zeta:
-            level_scales(new_zeta, self.n_levels, self.scaling, self.scales, self.zeta0)
-            np.multiply(stack.spring, self.scales[stack.row_level], out=self.scaled_spring[:, 0])
-        self.zeta = new_zeta
-        self.previous_energy = energy
-        return delta_q
+def zeta_segments(problem: Problem, stack: TaskStack, params: dict) -> list[tuple[int, np.ndarray]]:
+    """The method's segments: the schedule state, the level scales at zeta_0, the springs
+    scaled by them, room for the zeta of every step, and the scaling code."""
+    zeta0, scaling = float(params["zeta0"]), params["level_scaling"]
+    zeta = initial_zeta(zeta0, problem.n_levels, scaling)
+    scales = level_scales(zeta, problem.n_levels, scaling, np.ones(problem.n_levels), zeta0)
+    state = [zeta, zeta0, float(params["decrement"]), float(params["ratio"]), math.nan]
+    return [
+        (STATE, np.array(state)),
+        (SCALES, scales),
+        (SCALED_SPRING, stack.spring * scales[stack.row_level]),
+        (ZETA_TRACE, np.zeros(problem.max_iter + 1)),
+        (SCALING, np.array([SCALINGS.index(scaling)], dtype=np.int64)),
+    ]
 
 
 class SpringZeta(Method):
@@ -149,8 +191,9 @@ class SpringZeta(Method):
     def solve(self, problem: Problem) -> Result:
         stack = TaskStack(problem)
         delta = resolve_delta(self.params["delta"], problem)
-        step = ZetaStep(problem, stack, self.params, delta)
-        result = iterate(problem, step, stack=stack, info={"delta": delta})
-        result.info["final_zeta"] = step.zeta
-        result.info["zeta_trace"] = np.array(step.zeta_trace)
+        segments = damped_segments(problem.robot.nv, delta)
+        buffers = method_buffers(problem, [*segments, *zeta_segments(problem, stack, self.params)])
+        result = iterate_compiled(problem, stack, zeta_iteration, buffers, {"delta": delta})
+        result.info["final_zeta"] = float(buffers.view(STATE)[0])
+        result.info["zeta_trace"] = buffers.view(ZETA_TRACE)[: result.iterations].copy()
         return result

@@ -7,7 +7,7 @@ import pytest
 from _factories import two_level_problem
 
 from ikbench.methods import Spring
-from ikbench.methods.framework.damped_step import DampedSpringStep
+from ikbench.methods.framework.damped_step import damped_spring_step
 from ikbench.problems import TaskStack
 
 
@@ -19,7 +19,7 @@ def test_energy_decrease_of_eq25_holds_on_spring_steps(seed: int) -> None:
     of V (Eq. 20) that matches the prediction to first order once steps are small."""
     problem = two_level_problem(seed, q0_scale=0.4)
     stack = TaskStack(problem)
-    step = DampedSpringStep(stack, problem.damping)
+    work = np.empty(problem.robot.nv**2)
     K = stack.spring
     q = np.array(problem.q0)
     stack.update(q)
@@ -28,7 +28,8 @@ def test_energy_decrease_of_eq25_holds_on_spring_steps(seed: int) -> None:
         e, J = stack.e.copy(), stack.J.copy()
         D = J.T @ (K[:, None] * J) + (0.5 * energy + problem.damping) * np.eye(problem.robot.nq)
         assert np.linalg.eigvalsh(D - 0.5 * J.T @ (K[:, None] * J)).min() > 0  # condition (1)
-        dq = step(J, K[:, None], e, energy).copy()
+        dq = np.empty(problem.robot.nv)
+        assert damped_spring_step(J, K, e, energy, problem.damping, work, dq)  # compiled
         np.testing.assert_allclose(D @ dq, J.T @ (K * e), rtol=1e-9, atol=1e-9)  # Eq. 15
         predicted = energy - dq @ (D - 0.5 * J.T @ (K[:, None] * J)) @ dq  # Eq. 25
         linearized = 0.5 * (e - J @ dq) @ (K * (e - J @ dq))  # Eq. 24, second line

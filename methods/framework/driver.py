@@ -1,59 +1,97 @@
 """The shared iteration driver: one Pinocchio pass per iterate, the common stopping rule,
-the update on the configuration manifold, and the joint-limit policy of Section 6.2."""
+the update on the configuration manifold, and the joint-limit policy of Section 6.2.
+
+Two ways in, with the same semantics:
+
+* :func:`iterate` runs a Python ``step(q, stack, level_energy, k) -> dq`` (plugins, the QP
+  baselines);
+* :func:`iterate_compiled` runs a method whose whole iteration after Pinocchio's pass is one
+  compiled kernel (the spring methods, the multiplier and ``dls_nullspace``): the kernel
+  calls :func:`begin_iteration` (e, J, level energies into the trace, the stopping test,
+  the columns of clamped joints zeroed), computes dq, and calls :func:`end_iteration`
+  (``q += dq`` and the limit policy on vector spaces). On a manifold the update stays
+  ``pin.integrate``, called from Python, followed by :func:`limit_step`.
+"""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
 from typing import Any, Protocol
 
 import numpy as np
 import pinocchio as pin
 
 from ikbench.problems import Problem, Result, Robot, Status, TaskStack
+from ikbench.problems.compiled import Packed, fseg, inline, iseg, jit
+from ikbench.problems.exceptions import IkBenchError
+from ikbench.problems.kinematics import DIMS, LEVEL_ENERGY, J, level_energies, stopping_met
+from ikbench.problems.kinematics import update_stack as _update_stack
 
 TWO_PI = 2.0 * math.pi
+
+
+class DampingNotPositiveDefiniteError(IkBenchError, ArithmeticError):
+    """The Cholesky factorization of D_k failed (D_k not positive definite)."""
+
+
+# Kernel status codes.
+CONTINUE, CONVERGED, MAX_ITER, DIVERGED, NOT_POSITIVE_DEFINITE = 0, 1, 2, 3, 4
+STATUS = {CONVERGED: Status.CONVERGED, MAX_ITER: Status.MAX_ITER, DIVERGED: Status.DIVERGED}
+
+# Slots of the driver's part of a method's packed buffers; a method's own slots follow.
+Q, DQ, TRACE, LOWER, UPPER, LOOP, Q_INDEX, V_INDEX, WRAP, CLAMPED = range(10)
+N_LOOP_SLOTS = 10
+# LOOP: k, max_iter, whether the robot is a vector space, whether limits apply.
+
+
+@jit
+def apply_limits(q, lower, upper, q_index, wrap, clamped):
+    """Section 6.2 on the bounded joints, in place: a joint outside [lower, upper] is set to
+    the limit and marked clamped, or, if it wraps, brought back modulo 2 pi (not marked)."""
+    for b in range(q_index.size):
+        x = q[q_index[b]]
+        outside = x < lower[b] or x > upper[b]
+        if outside and wrap[b]:
+            x = lower[b] + np.mod(x - lower[b], TWO_PI)
+        clamped[b] = outside and not wrap[b]
+        if x < lower[b]:
+            x = lower[b]
+        elif x > upper[b]:
+            x = upper[b]
+        q[q_index[b]] = x
+
+
+@jit
+def zero_clamped_columns(jacobian, v_index, clamped):
+    """Zero the Jacobian columns (m x nv) of the joints clamped at the last update."""
+    for b in range(v_index.size):
+        if clamped[b]:
+            jacobian[:, v_index[b]] = 0.0
 
 
 class LimitPolicy:
     """Section 6.2 on the robot's bounded joints, after every update: a joint that passes its
     limit is set to the limit and its Jacobian column is zeroed on the next step; a joint
     whose policy is ``wrap`` (a range of at least 2 pi) wraps modulo 2 pi into its range
-    instead, and keeps its column.
-
-    On a vector space with only clamped joints this works on whole vectors (q and step
-    indices coincide), as fast as a plain ``np.clip``.
-    """
+    instead, and keeps its column. (The compiled kernels :func:`apply_limits` and
+    :func:`zero_clamped_columns`, on these arrays.)"""
 
     def __init__(self, robot: Robot) -> None:
         b = robot.bounds
-        self.whole = robot.is_vector_space and not b.wrap.any()
-        if self.whole:
-            self.lower, self.upper = robot.lower_limits, robot.upper_limits
-            self.clamped = np.zeros(robot.nq, dtype=bool)
-            return
-        self.q_index, self.v_index, self.wrap = b.q_index, b.v_index, b.wrap
-        self.lower, self.upper = b.lower, b.upper
-        self.clamped = np.zeros(b.q_index.size, dtype=bool)
+        self.q_index = b.q_index.astype(np.int64)
+        self.v_index = b.v_index.astype(np.int64)
+        self.lower, self.upper = b.lower.astype(float), b.upper.astype(float)
+        self.wrap = b.wrap.astype(np.int64)
+        self.clamped = np.zeros(b.q_index.size, dtype=np.int64)
 
     def zero_clamped_columns(self, jacobian: np.ndarray) -> None:
         """Zero the columns of the joints clamped at the last update."""
-        if self.clamped.any():
-            jacobian[:, self.clamped if self.whole else self.v_index[self.clamped]] = 0.0
+        zero_clamped_columns(jacobian, self.v_index, self.clamped)
 
     def apply(self, q: np.ndarray) -> None:
         """Bring q back within the limits, in place."""
-        if self.whole:
-            np.logical_or(q < self.lower, q > self.upper, out=self.clamped)
-            np.clip(q, self.lower, self.upper, out=q)
-            return
-        values = q[self.q_index]
-        outside = (values < self.lower) | (values > self.upper)
-        wrapping = outside & self.wrap
-        values[wrapping] = self.lower[wrapping] + np.mod(
-            values[wrapping] - self.lower[wrapping], TWO_PI
-        )
-        np.logical_and(outside, ~self.wrap, out=self.clamped)
-        q[self.q_index] = np.clip(values, self.lower, self.upper)
+        apply_limits(q, self.lower, self.upper, self.q_index, self.wrap, self.clamped)
 
 
 class Step(Protocol):
@@ -126,5 +164,140 @@ def iterate(
         status=status,
         iterations=k,
         level_energy_trace=trace[: k + 1].copy(),
+        info=info if info is not None else {},
+    )
+
+
+def loop_segments(problem: Problem) -> list[tuple[int, np.ndarray]]:
+    """The driver's segments of a compiled method's packed buffers (slots Q ... CLAMPED)."""
+    robot = problem.robot
+    b = robot.bounds
+    limited = robot.has_limits
+    return [
+        (Q, np.array(problem.q0, dtype=float)),
+        (DQ, np.zeros(robot.nv)),
+        (TRACE, np.zeros((problem.max_iter + 1, problem.n_levels))),
+        (LOWER, b.lower.astype(float)),
+        (UPPER, b.upper.astype(float)),
+        (LOOP, np.array([0, problem.max_iter, robot.is_vector_space, limited], dtype=np.int64)),
+        (Q_INDEX, b.q_index.astype(np.int64)),
+        (V_INDEX, b.v_index.astype(np.int64)),
+        (WRAP, b.wrap.astype(np.int64)),
+        (CLAMPED, np.zeros(b.q_index.size, dtype=np.int64)),
+    ]
+
+
+def method_buffers(problem: Problem, segments: Iterable[tuple[int, np.ndarray]]) -> Packed:
+    """A compiled method's packed buffers: the driver's segments, then the method's own
+    (slots from :data:`N_LOOP_SLOTS`)."""
+    parts = [*loop_segments(problem), *segments]
+    return Packed(1 + max(slot for slot, _ in parts), parts)
+
+
+@inline
+def begin_iteration(sf, si, mf, mi):
+    """The start of iteration k after Pinocchio's pass at q_k, as in :func:`iterate`.
+
+    e and J (:func:`ikbench.problems.kinematics.update_stack`), the unscaled level energies
+    into the trace, then the status: ``DIVERGED`` if their sum is not finite, ``CONVERGED``
+    if the stopping rule holds, ``MAX_ITER`` at the cap, else ``CONTINUE`` with the columns
+    of the joints clamped at the last update zeroed.
+    """
+    _update_stack(sf, si)
+    level_energies(sf, si)
+    energy = fseg(sf, si, LEVEL_ENERGY)
+    loop = iseg(mi, LOOP)
+    k, n_levels = loop[0], energy.size
+    trace = fseg(mf, mi, TRACE)
+    total = 0.0
+    for level in range(n_levels):
+        trace[k * n_levels + level] = energy[level]
+        total += energy[level]
+    if not np.isfinite(total):
+        return DIVERGED
+    if stopping_met(sf, si):
+        return CONVERGED
+    if k == loop[1]:
+        return MAX_ITER
+    if loop[3]:
+        dims = iseg(si, DIMS)
+        jacobian = fseg(sf, si, J).reshape((dims[0], dims[1]))
+        zero_clamped_columns(jacobian, iseg(mi, V_INDEX), iseg(mi, CLAMPED))
+    return CONTINUE
+
+
+@inline
+def end_iteration(sf, si, mf, mi):
+    """After dq: on a vector space ``q += dq`` and the limit policy; k += 1."""
+    loop = iseg(mi, LOOP)
+    if loop[2]:
+        q, dq = fseg(mf, mi, Q), fseg(mf, mi, DQ)
+        for j in range(q.size):
+            q[j] += dq[j]
+        if loop[3]:
+            limit_step(mf, mi)
+    loop[0] += 1
+    return CONTINUE
+
+
+@jit
+def limit_step(mf, mi):
+    """The limit policy on the q of a compiled method's buffers."""
+    apply_limits(
+        fseg(mf, mi, Q),
+        fseg(mf, mi, LOWER),
+        fseg(mf, mi, UPPER),
+        iseg(mi, Q_INDEX),
+        iseg(mi, WRAP),
+        iseg(mi, CLAMPED),
+    )
+
+
+Kernel = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], int]
+
+
+def iterate_compiled(
+    problem: Problem,
+    stack: TaskStack,
+    kernel: Kernel,
+    buffers: Packed,
+    info: dict[str, Any] | None = None,
+) -> Result:
+    """Run a compiled method under the common loop (the semantics of :func:`iterate`).
+
+    Per iteration: Pinocchio's ``computeJointJacobians`` at q_k, then one call of
+    ``kernel(stack.floats, stack.ints, buffers.floats, buffers.ints)``, which returns a
+    status code; on a manifold, ``pin.integrate`` and :func:`limit_step` follow.
+
+    Raises:
+        DampingNotPositiveDefiniteError: the kernel's Cholesky factorization failed.
+    """
+    model, data = stack.model, stack.data
+    sf, si, mf, mi = stack.floats, stack.ints, buffers.floats, buffers.ints
+    q, dq = buffers.view(Q), buffers.view(DQ)
+    compute = pin.computeJointJacobians
+    status = CONTINUE
+    if problem.robot.is_vector_space:
+        while status == CONTINUE:
+            compute(model, data, q)
+            status = kernel(sf, si, mf, mi)
+    else:
+        limited = problem.robot.has_limits
+        while True:
+            compute(model, data, q)
+            status = kernel(sf, si, mf, mi)
+            if status != CONTINUE:
+                break
+            q[:] = pin.integrate(model, q, dq)
+            if limited:
+                limit_step(mf, mi)
+    if status == NOT_POSITIVE_DEFINITE:
+        raise DampingNotPositiveDefiniteError("Cholesky of D_k failed (not positive definite)")
+    k = int(buffers.view(LOOP)[0])
+    return Result(
+        q=q.copy(),
+        status=STATUS[status],
+        iterations=k,
+        level_energy_trace=buffers.view(TRACE)[: k + 1].copy(),
         info=info if info is not None else {},
     )

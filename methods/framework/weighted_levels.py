@@ -43,15 +43,3 @@ class WeightedLevels:
             A *= w[:, None]
             np.take(stack.e, rows, out=b)
             b *= w
-
-
-def cap_step(delta_q: np.ndarray, max_step: float) -> np.ndarray:
-    """Scale ``delta_q`` so that its largest joint step is at most ``max_step`` (0 = no cap).
-
-    The direction is kept; ``max_step`` is in rad (or the length unit for prismatic joints).
-    """
-    if max_step > 0.0:
-        largest = float(np.max(np.abs(delta_q), initial=0.0))
-        if largest > max_step:
-            delta_q *= max_step / largest
-    return delta_q
