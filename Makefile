@@ -10,6 +10,7 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test]'
+	$(BIN)/python -m ikbench.methods.framework.warmup  # numba kernels into the user cache
 	touch $(STAMP)
 
 bench: $(STAMP)  ## the default benchmark suite -> reports/latest/

@@ -60,7 +60,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     group.addoption(
         "--ikbench-speed-goal-fail",
         action="store_true",
-        help="fail the spring_zeta per-iteration benchmark if it is above its goal (4x floor)",
+        help="fail a per-iteration benchmark above its goal (SPEED_GOALS: multiples of the floor)",
     )
 
 

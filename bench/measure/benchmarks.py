@@ -24,7 +24,8 @@ from ikbench.problems import ROBOTS, SUITES, Problem, build_suite, paper_problem
 
 BENCHMARK_SEED = 6  # fixed: the same sample on every run and machine
 PAPER_SUITE = "paper"
-SPEED_GOALS = {"spring_zeta": 4.0}  # issue 2: time per iteration <= 4x the Pinocchio floor
+# issue 15: time per iteration <= these multiples of the Pinocchio floor
+SPEED_GOALS = {"spring_zeta": 3.0, "spring": 4.0, "multiplier": 4.0, "dls_nullspace": 5.0}
 EXTRA_INFO_KEYS = ("problem_id", "family", "robot", "method", "status", "verified", "iterations")
 
 

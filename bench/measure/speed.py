@@ -18,9 +18,12 @@ import pinocchio as pin
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import solve_one
 from ikbench.methods import MethodVariant, UnknownMethodError, parse_method_spec
-from ikbench.problems import SUITES, Problem, build_suite, paper_problems
+from ikbench.problems import ROBOTS, SUITES, Problem, build_suite, paper_problems
 
 SPEED_PROBLEM_ID = "paper/singular"  # runs the full 1000 iterations: setup is amortized
+# The Panda problem: the first of the unreachable family on the Panda (seed 6), which runs
+# its full 300 iterations for the spring methods.
+PANDA_FAMILY, PANDA_SEED = "unreachable", 6
 
 
 @dataclass(frozen=True)
@@ -73,16 +76,31 @@ def method_time_per_iteration(
     return best, iterations, q
 
 
+def speed_problems() -> list[Problem]:
+    """paper9's singular test and an unreachable Panda problem (both run long)."""
+    paper = next(p for p in paper_problems() if p.id == SPEED_PROBLEM_ID)
+    panda = next(
+        p for p in build_suite(PANDA_FAMILY, len(ROBOTS), PANDA_SEED) if p.robot.name == "panda"
+    )
+    return [paper, panda]
+
+
 def measure_speed(
-    variants: Sequence[MethodVariant], problem: Problem | None = None, repeat: int = 5
+    variants: Sequence[MethodVariant],
+    problem: Problem | Sequence[Problem] | None = None,
+    repeat: int = 5,
 ) -> list[SpeedFigure]:
-    """Per-iteration time of each variant and the floor, on the same problem and q."""
-    problem = problem or next(p for p in paper_problems() if p.id == SPEED_PROBLEM_ID)
+    """Per-iteration time of each variant and the floor, on the same problems and q."""
+    if problem is None:
+        problems = speed_problems()
+    else:
+        problems = [problem] if isinstance(problem, Problem) else list(problem)
     figures = []
-    for variant in variants:
-        per_iter, iterations, q = method_time_per_iteration(problem, variant, repeat)
-        floor = floor_time_per_iteration(problem, q)
-        figures.append(SpeedFigure(variant.label, problem.id, iterations, per_iter, floor))
+    for item in problems:
+        for variant in variants:
+            per_iter, iterations, q = method_time_per_iteration(item, variant, repeat)
+            floor = floor_time_per_iteration(item, q)
+            figures.append(SpeedFigure(variant.label, item.id, iterations, per_iter, floor))
     return figures
 
 
@@ -105,6 +123,7 @@ def format_speed_table(figures: Sequence[SpeedFigure]) -> str:
 SPRING_ZETA_SPEC = "spring_zeta"
 MINK_SPEC = "mink:solver=daqp"
 RATIO_SUITES: tuple[str, ...] = ("paper", "reachable")
+COMPILED_SPECS = ("spring_zeta", "spring", "multiplier", "dls_nullspace")
 
 
 def available_variants(specs: Sequence[str]) -> tuple[list[MethodVariant], list[str]]:
@@ -150,12 +169,15 @@ def solve_time_ratios(
 
 
 def speed_report(repeat: int = 5) -> str:
-    """spring_zeta and mink (daqp) per iteration vs the floor, and mink / spring_zeta medians.
+    """The compiled methods and mink (daqp) per iteration vs the floor on paper9 and the
+    Panda, and the mink / spring_zeta median solve times.
 
     A method or suite that is not registered is skipped with a note.
     """
     variants, notes = available_variants([SPRING_ZETA_SPEC, MINK_SPEC])
-    parts = [format_speed_table(measure_speed(variants, repeat=repeat))]
+    compiled, more = available_variants(COMPILED_SPECS)
+    parts = [format_speed_table(measure_speed([*compiled, *variants[1:]], repeat=repeat))]
+    notes += more
     suites = [suite for suite in RATIO_SUITES if suite in SUITES]
     notes += [
         f"suite {suite!r} not registered; skipped" for suite in RATIO_SUITES if suite not in SUITES

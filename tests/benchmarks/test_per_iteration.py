@@ -1,11 +1,12 @@
 """Time per iteration of every method against the floor: Pinocchio FK + frame Jacobians.
 
-The problem is the paper's singular test on ``paper9``: its target is out of reach, so
-every method runs the full iteration cap and set-up is amortised. The floor is measured
+The problems are the paper's singular test on ``paper9`` and an unreachable Panda problem:
+their targets are out of reach, so the methods run the full iteration cap and set-up is
+amortised. The floor is measured
 in the same process, for the same robot and the final q of the solve
-(:func:`bench.speed.floor_time_per_iteration`). For ``spring_zeta`` this is issue 2's
-speed requirement (goal: at most 4x the floor); the ratio is reported, and fails the test
-only with ``--ikbench-speed-goal-fail``.
+(:func:`bench.speed.floor_time_per_iteration`). The goals are issue 15's (``SPEED_GOALS``:
+spring_zeta 3x, spring and multiplier 4x, dls_nullspace 5x); the ratio is reported, and
+fails the test only with ``--ikbench-speed-goal-fail``.
 """
 
 from __future__ import annotations
@@ -15,15 +16,19 @@ import pinocchio as pin
 import pytest
 
 from ikbench.bench.measure.benchmarks import SPEED_GOALS, solve_extra_info, timed_solve
-from ikbench.bench.measure.speed import SPEED_PROBLEM_ID, SpeedFigure, floor_time_per_iteration
-from ikbench.problems import Problem, Status, TaskStack, paper_problems
+from ikbench.bench.measure.speed import SpeedFigure, floor_time_per_iteration, speed_problems
+from ikbench.problems import Problem, Status, TaskStack
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-@pytest.fixture(scope="module")
-def speed_problem() -> Problem:
-    return next(p for p in paper_problems() if p.id == SPEED_PROBLEM_ID)
+SPEED_PROBLEMS = {p.id: p for p in speed_problems()}
+
+
+@pytest.fixture(scope="module", params=list(SPEED_PROBLEMS))
+def speed_problem(request) -> Problem:
+    """paper9's singular test and an unreachable Panda problem (both run their full cap)."""
+    return SPEED_PROBLEMS[request.param]
 
 
 def test_time_per_iteration(
