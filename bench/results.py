@@ -41,7 +41,13 @@ _KINDS = (
 _KIND_PATTERNS = [(kind, re.compile(pattern)) for kind, pattern in _KINDS]
 
 # Columns measured by a clock: the only ones that may differ between two runs of a suite.
-TIMING_COLUMNS = ("wall_time_s", "time_per_iter_s", "time_to_success_s", "wall_time_spread_s")
+TIMING_COLUMNS = (
+    "wall_time_s",
+    "time_per_iter_s",
+    "time_to_success_s",
+    "wall_time_spread_s",
+    "timing_runs",  # repeats are made only for queries under 10 ms
+)
 
 # Column order of the file, group by group: identity, stopping rule, method, outcome, each
 # level's columns, each target's columns, configurations and postures, traces, provenance;

@@ -129,6 +129,10 @@ class MinkQp(Method):
         values["damping"] = damping
         return values
 
+    def prepare(self, problem: Problem) -> None:
+        """The MuJoCo model of the robot (built once per Robot object), before the timer."""
+        mujoco_robot(problem.robot)
+
     def solve(self, problem: Problem) -> Result:
         values = self._checked(problem)
         mj = mujoco_robot(problem.robot)

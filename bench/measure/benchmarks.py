@@ -24,7 +24,8 @@ from ikbench.problems import SUITES, Problem, build_suite, paper_problems
 
 BENCHMARK_SEED = 6  # fixed: the same sample on every run and machine
 PAPER_SUITE = "paper"
-SPEED_GOALS = {"spring_zeta": 4.0}  # issue 2: time per iteration <= 4x the Pinocchio floor
+# issue 15: time per iteration <= these multiples of the Pinocchio floor
+SPEED_GOALS = {"spring_zeta": 3.0, "spring": 4.0, "multiplier": 4.0, "dls_nullspace": 5.0}
 EXTRA_INFO_KEYS = ("problem_id", "family", "robot", "method", "status", "verified", "iterations")
 
 
@@ -114,7 +115,11 @@ def timed_solve(
 
     def setup() -> tuple[tuple[Any], dict[str, Any]]:
         try:
-            return (variant.create(),), {}
+            method = variant.create()
+            prepare = getattr(method, "prepare", None)
+            if callable(prepare):  # robot-only work, untimed as in ikbench run
+                prepare(problem)
+            return (method,), {}
         except Exception as exc:
             return (exc,), {}
 

@@ -148,6 +148,9 @@ def solve_once(job: Job) -> Solve:
         return refused
     try:
         method = job.variant.create()
+        prepare = getattr(method, "prepare", None)
+        if callable(prepare):  # outside the timer: robot-only work (Method.prepare)
+            prepare(job.solved)
     except Exception as exc:  # a method that cannot even be built is an error row
         return judge_outcome(job, exc, 0.0)
     start = time.perf_counter()

@@ -108,5 +108,11 @@ class Method:
     def __init__(self, **overrides: Any) -> None:
         self.params = resolve_parameters(type(self), overrides)
 
+    def prepare(self, problem: Problem) -> None:
+        """Work that depends on the robot, not on the query (a model conversion, loading
+        compiled code), done before the timer starts; the harness calls it before every
+        ``solve``, so it must be cheap when repeated (cache what it builds). Default: none.
+        """
+
     def solve(self, problem: Problem) -> Result:  # pragma: no cover - interface
         raise NotImplementedError
