@@ -10,6 +10,10 @@ positions, traces, postures) is space-separated numbers in one cell.
 bool, lists as tuples, vectors as numpy arrays and each ``param_<name>`` cell as the value
 it had (number, bool or text). Every consumer of a results file (the report, the console
 tables, ``ikbench report``) reads it through this function.
+
+Per-iteration energy traces (``trace_energy_l{L}``, thousands of numbers per cell) are not
+in results.csv but in ``traces.csv.gz`` beside it, one row per traced solve keyed by
+:data:`TRACE_KEY`; :func:`read_results` joins them back when the file is there.
 """
 
 from __future__ import annotations
@@ -123,19 +127,46 @@ def _kind(name: str) -> str | None:
     return next((kind for kind, pattern in _KIND_PATTERNS if pattern.fullmatch(name)), None)
 
 
-def _write_csv(rows: Iterable[Mapping[str, Any]], target: Path | io.StringIO) -> None:
+def _write_csv(
+    rows: Iterable[Mapping[str, Any]], target: Path | io.StringIO, compression: Any = None
+) -> None:
     frame = pd.DataFrame([dict(row) for row in rows])
     for name in frame.columns:  # integers stay integers where some rows lack the column
         values = frame[name]
         if _kind(name) == "int" and values.dtype.kind == "f" and (values.dropna() % 1 == 0).all():
             frame[name] = values.astype("Int64")
-    frame[ordered_columns(frame.columns)].to_csv(target, index=False)
+    frame[ordered_columns(frame.columns)].to_csv(target, index=False, compression=compression)
+
+
+TRACES_NAME = "traces.csv.gz"
+TRACE_COLUMN = re.compile(r"trace_energy_l\d+")
+# What identifies a solve's row in a run: the problem, the variant and the attempts.
+TRACE_KEY = ("suite", "problem_id", "problem_hash", "method_label", "budget_ms", "max_restarts")
+
+
+def _split_traces(rows: Iterable[Mapping[str, Any]]) -> tuple[list[dict], list[dict]]:
+    """(rows without trace columns, the keyed traces of the rows that have some)."""
+    plain, traces = [], []
+    for row in rows:
+        row = dict(row)
+        trace = {k: row.pop(k) for k in [k for k in row if TRACE_COLUMN.fullmatch(k)]}
+        if any(isinstance(v, str) and v for v in trace.values()):
+            traces.append({**{k: row.get(k, "") for k in TRACE_KEY}, **trace})
+        plain.append(row)
+    return plain, traces
 
 
 def write_results(rows: Iterable[Mapping[str, Any]], out_dir: Path) -> Path:
-    """Write ``results.csv`` of ``rows`` into ``out_dir`` (created if needed); its path."""
+    """Write ``results.csv`` of ``rows`` into ``out_dir`` (created if needed), and their
+    traces into ``traces.csv.gz`` (removed if no row has one); the CSV's path."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    _write_csv(rows, out_dir / "results.csv")
+    plain, traces = _split_traces(rows)
+    _write_csv(plain, out_dir / "results.csv")
+    traces_path = out_dir / TRACES_NAME
+    if traces:  # gzip without a time stamp: the same bytes for the same traces
+        _write_csv(traces, traces_path, compression={"method": "gzip", "mtime": 0})
+    else:
+        traces_path.unlink(missing_ok=True)
     return out_dir / "results.csv"
 
 
@@ -192,7 +223,20 @@ def read_results(path: Path | str | io.StringIO) -> pd.DataFrame:
         frame = pd.read_csv(path, dtype=str, keep_default_na=False)
     except pd.errors.EmptyDataError:  # a run without solves
         return pd.DataFrame()
+    if isinstance(path, str | Path):
+        frame = _with_traces(frame, Path(path).parent / TRACES_NAME)
     return pd.DataFrame({name: _typed(name, frame[name]) for name in frame.columns})
+
+
+def _with_traces(frame: pd.DataFrame, traces_path: Path) -> pd.DataFrame:
+    """``frame`` with the trace columns of ``traces.csv.gz`` joined by :data:`TRACE_KEY`
+    (rows without a trace get empty cells); unchanged when there is no such file."""
+    if not traces_path.is_file() or any(k not in frame for k in TRACE_KEY):
+        return frame
+    traces = pd.read_csv(traces_path, dtype=str, keep_default_na=False)
+    key = list(TRACE_KEY)
+    joined = frame.merge(traces.drop_duplicates(key), on=key, how="left", validate="many_to_one")
+    return joined.fillna("")
 
 
 def results_frame(rows: Iterable[Mapping[str, Any]]) -> pd.DataFrame:

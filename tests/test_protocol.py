@@ -231,8 +231,8 @@ def test_pose_run_with_a_budget_reports_rates_against_the_budget(tmp_path):
     assert "TRAC-IK: published" in html and "99.55 %" in html and "99.70 %" in html
     assert "Wilson" in html and "Paired comparisons" in html
     summary = pd.read_csv(out / "summary.csv")
-    assert (summary["success_ci_low"] <= summary["success_rate"]).all()
-    assert (summary["success_rate"] <= summary["success_ci_high"]).all()
+    assert (summary["success_rate_ci95_low"] <= summary["success_rate"]).all()
+    assert (summary["success_rate"] <= summary["success_rate_ci95_high"]).all()
 
 
 def test_tangent_map_and_step_match_mujoco_on_the_floating_base():

@@ -166,10 +166,10 @@ def test_summary_matches_the_rows(paper_run):
         assert row["iterations_median"] == rows["iterations"].median()
         assert row["iterations_max"] == rows["iterations"].max()
         expected = math.exp(np.log(rows["wall_time_s"] + SGM_SHIFT_S).mean()) - SGM_SHIFT_S
-        assert row["wall_time_sgm_s"] == pytest.approx(expected)
+        assert row["wall_time_shifted_geomean_s"] == pytest.approx(expected)
         assert row["pos_err_mm_l0_median"] == pytest.approx(rows["pos_err_mm_l0"].median())
-    assert summary["wall_time_sgm_ratio_to_best"].min() == pytest.approx(1.0)
-    assert (summary["wall_time_sgm_shift_s"] == SGM_SHIFT_S).all()
+    assert summary["wall_time_geomean_vs_fastest"].min() == pytest.approx(1.0)
+    assert (summary["geomean_shift_s"] == SGM_SHIFT_S).all()
 
 
 def test_shifted_geometric_mean():

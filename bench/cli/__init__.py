@@ -6,11 +6,20 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from ikbench.bench.cli import export, from_benchmark, listing, overhead, report, run, speed
+from ikbench.bench.cli import (
+    compare,
+    export,
+    from_benchmark,
+    listing,
+    overhead,
+    report,
+    run,
+    speed,
+)
 from ikbench.bench.cli.options import load_cli_plugins
 from ikbench.problems.exceptions import IkBenchError
 
-COMMANDS = (run, listing, speed, from_benchmark, overhead, report, export)
+COMMANDS = (run, listing, speed, from_benchmark, overhead, report, compare, export)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -22,7 +22,7 @@ from ikbench.bench.cli.options import add_plugin_argument, add_selection_argumen
 from ikbench.bench.report.page import rebuild_report
 from ikbench.bench.report.paper_tables import (
     alpha_sweep,
-    format_iterations,
+    format_iteration_frame,
     format_table2,
     methods_on_paper_tests,
     table2,
@@ -225,20 +225,21 @@ def print_paper_tables(results: pd.DataFrame) -> None:
     methods = methods_on_paper_tests(results)
     if not methods.empty:
         print("\nAll methods on Tests 1-4: iterations to convergence (n/c = not converged)")
-        shown = methods.drop(columns="median wall time [ms]").map(format_iterations)
+        shown = format_iteration_frame(methods.drop(columns="median wall time [ms]"))
         shown["median wall time [ms]"] = methods["median wall time [ms]"].map("{:.3f}".format)
         print(shown.to_string())
     sweep = alpha_sweep(results)
     if not sweep.empty:
         print("\nMultiplier method, iterations vs alpha (n/c = not converged within the cap)")
-        print(sweep.map(format_iterations).to_string())
+        print(format_iteration_frame(sweep).to_string())
     singular = results[results["problem_id"] == "paper/singular"]
     if not singular.empty:
         print("\nSingular test (Eq. 42-43): final V1 vs the true minimum V1* (mm^2)")
         shown = singular[["method_label", "iterations", "energy_l0", "energy_ref_l0"]].copy()
         shown["V1/V1*"] = shown["energy_l0"] / shown["energy_ref_l0"]
         shown = shown.rename(columns={"energy_l0": "V1", "energy_ref_l0": "V1*"})
-        print(shown.to_string(index=False))
+        formats = {"V1": "{:.1f}".format, "V1*": "{:.1f}".format, "V1/V1*": "{:.4f}".format}
+        print(shown.to_string(index=False, formatters=formats))
 
 
 def write_run_report(args: argparse.Namespace) -> bool:

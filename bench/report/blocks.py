@@ -97,6 +97,11 @@ def table_block(table: pd.DataFrame, caption: str, heading: str = "", index: boo
     styler = styler.set_table_attributes('class="data"').set_uuid(uuid)
     if text_columns:
         styler = styler.set_properties(subset=text_columns, **{"text-align": "left"})
+        long_text = [c for c in text_columns if table[c].astype(str).str.len().max() > 32]
+        if long_text:  # sentences wrap instead of widening the table
+            styler = styler.set_properties(
+                subset=long_text, **{"white-space": "normal", "min-width": "14em"}
+            )
     if not index:
         styler = styler.hide(axis="index")
     return Block("table", caption, Markup(styler.to_html()), heading)

@@ -36,49 +36,92 @@ def _labels(rows: pd.DataFrame) -> list[str]:
     return list(dict.fromkeys(rows["method_label"].astype(str)))
 
 
-def _summary_display(summary: pd.DataFrame) -> pd.DataFrame:
-    """summary.csv rows with readable column names, times in ms, success in %."""
-    ms = 1e3
-    shown = pd.DataFrame(
+def _percent_interval(row: pd.Series) -> str:
+    """``85.0 [78.1, 90.3]``: the success rate and its 95 % Wilson interval, in %."""
+    if not np.isfinite(row["success_rate"]):
+        return "–"
+    low, high = row["success_rate_ci95_low"], row["success_rate_ci95_high"]
+    return f"{100 * row['success_rate']:.1f} [{100 * low:.1f}, {100 * high:.1f}]"
+
+
+def _success_table(summary: pd.DataFrame) -> pd.DataFrame:
+    return pd.DataFrame(
         {
             "robot": summary["robot"],
             "method": summary["method_label"],
             "problems": summary["problems"],
-            "success [%]": 100.0 * summary["success_rate"],
+            "not applicable": summary["not_applicable"],
+            "success [%] (95 % CI)": summary.apply(_percent_interval, axis=1),
             "iterations median [–]": summary["iterations_median"],
             "iterations p90 [–]": summary["iterations_p90"],
             "iterations max [–]": summary["iterations_max"],
-            "wall time median [ms]": ms * summary["wall_time_median_s"],
-            f"wall time SGM [ms] (shift {ms * SGM_SHIFT_S:g} ms)": ms * summary["wall_time_sgm_s"],
-            "SGM / best [–]": summary["wall_time_sgm_ratio_to_best"],
         }
     )
+
+
+def _time_table(summary: pd.DataFrame) -> pd.DataFrame:
+    ms = 1e3
+    return pd.DataFrame(
+        {
+            "robot": summary["robot"],
+            "method": summary["method_label"],
+            "wall time median [ms]": ms * summary["wall_time_median_s"],
+            f"shifted geometric mean [ms] (shift {ms * SGM_SHIFT_S:g} ms)": ms
+            * summary["wall_time_shifted_geomean_s"],
+            "geometric mean ÷ fastest [–]": summary["wall_time_geomean_vs_fastest"],
+            "time per iteration median [µs]": 1e6 * summary["time_per_iter_median_s"],
+        }
+    )
+
+
+ERROR_KINDS = {
+    "pos_err_mm": ("position error", "mm"),
+    "rot_err_deg": ("orientation error", "deg"),
+    "energy_gap": ("energy gap", "energy unit"),
+}
+
+
+def _error_table(summary: pd.DataFrame) -> pd.DataFrame:
+    shown = pd.DataFrame({"robot": summary["robot"], "method": summary["method_label"]})
     for column in summary.columns:
-        for kind, unit in (("pos_err_mm", "mm"), ("rot_err_deg", "deg"), ("energy_gap", "")):
+        for kind, (name, unit) in ERROR_KINDS.items():
             if column.startswith(f"{kind}_l") and column.endswith("_median"):
                 level = column[len(kind) + 2 : -len("_median")]
-                name = {
-                    "pos_err_mm": "position error",
-                    "rot_err_deg": "orientation error",
-                    "energy_gap": "energy gap",
-                }[kind]
-                shown[f"{name} l{level} median [{unit or 'energy unit'}]"] = summary[column]
-    return shown
+                shown[f"level {level} {name} median [{unit}]"] = summary[column]
+    return shown.dropna(axis=1, how="all")  # levels the family does not have
 
 
 def _summary(section: Section, results: pd.DataFrame) -> Section:
-    """One summary table per family (the content of summary.csv)."""
+    """Per family: success and iterations, time, and final errors (summary.csv's content)."""
     summary = summary_table(results)
     if summary.empty:
         return section.nodata("the CSV has no rows")
     for family, rows in _by_family(summary):
-        caption = (
-            f"Family {family}: per method × robot, success rate [%], iterations [–], wall time "
-            f"[ms], median final errors per level (max over the level's targets) [mm, deg]"
+        heading = f"Family: {family}"
+        section.blocks.append(
+            table_block(
+                _success_table(rows),
+                f"Family {family}: success rate [%] with its 95 % Wilson interval, and "
+                "iterations [–], per robot and method",
+                heading=heading,
+            )
         )
         section.blocks.append(
-            table_block(_summary_display(rows), caption, heading=f"Family: {family}")
+            table_block(
+                _time_table(rows),
+                f"Family {family}: wall time per solve [ms] and per iteration [µs], per robot "
+                "and method (all solves, failures at their measured time)",
+            )
         )
+        errors = _error_table(rows)
+        if errors.shape[1] > 2:
+            section.blocks.append(
+                table_block(
+                    errors,
+                    f"Family {family}: median final error per level (max over the level's "
+                    "targets) [mm, deg] and median optimality gap [energy unit]",
+                )
+            )
     return section
 
 
@@ -102,12 +145,21 @@ def _profiles(section: Section, results: pd.DataFrame) -> Section:
                 note_block(f"Family {family}: no problem was run by every method.")
             )
             continue
-        colors = plots.method_colors(results)
+        if not rows["verified"].any():
+            section.blocks.append(
+                note_block(
+                    f"Family {family}: no verified solve by any method, so no profile "
+                    "(every curve would be flat at 0).",
+                    f"Family: {family}",
+                )
+            )
+            continue
+        styles = plots.method_styles(results)
         caption = (
             f"Family {family}: fraction of its {n_problems} problems [–] solved within τ × the "
             "best method's wall time [s] (left) and iterations [–] (right), τ [–] log scale"
         )
-        fig = plots.profiles(curves, colors, n_problems)
+        fig = plots.profiles(curves, styles, n_problems)
         section.blocks.append(figure_block(fig, caption, heading=f"Family: {family}"))
     if not section.blocks:
         return section.nodata("the CSV has no rows")
@@ -130,7 +182,7 @@ def _tolerance(section: Section, results: pd.DataFrame) -> Section:
             errors["level-0 orientation error tolerance τ [deg]"] = {
                 label: g["rot_err_deg_l0"].to_numpy(dtype=float) for label, g in by_label.items()
             }
-        fig = plots.tolerance_curves(errors, plots.method_colors(results))
+        fig = plots.tolerance_curves(errors, plots.method_styles(results))
         caption = (
             f"Family {family}: fraction of solves [–] whose level-0 position error [mm] "
             "(and orientation error [deg], right) is within the tolerance τ, log scale"
@@ -186,7 +238,7 @@ def _gap(section: Section, results: pd.DataFrame) -> Section:
     }
     section.blocks.append(
         figure_block(
-            plots.gap_boxes(gaps, units),
+            plots.gap_boxes(gaps, units, plots.method_styles(results)),
             "Level-1 energy gap V2 − V2* [energy unit of the problem] per method and robot, "
             "verified conflict solves (symlog scale; 0 = the reference optimum)",
         )
@@ -216,7 +268,7 @@ SUMMARY = SectionSpec(
     "Per-family summary",
     _summary,
     "Success = verified by the common evaluator. Iterations and times are over all solves, "
-    "failures included at their measured values; SGM = shifted geometric mean of wall time.",
+    "failures included at their measured values.",
 )
 PROFILES = SectionSpec(
     "profiles",
@@ -234,7 +286,7 @@ TOLERANCE = SectionSpec(
 )
 GAP = SectionSpec(
     "priority-gap",
-    "Priority: level-1 optimality gap on conflict problems",
+    "Priority: level-1 (V2) optimality gap on conflict problems",
     _gap,
     "On conflict problems the levels cannot all be met; a prioritized solver should meet "
     "level 0 and then bring level 1 (the paper's V2) down to its constrained optimum V2*. "

@@ -11,7 +11,7 @@ from typing import Any
 import jinja2
 import pandas as pd
 
-from ikbench.bench.report import family_sections, paper_sections, protocol_sections
+from ikbench.bench.report import family_sections, paper_sections, protocol_sections, verdict
 from ikbench.bench.report.blocks import Section, SectionSpec, note_block, table_block
 from ikbench.bench.report.summary import write_summary
 from ikbench.bench.results import read_results
@@ -19,6 +19,8 @@ from ikbench.bench.results import read_results
 TEMPLATE = "report.html.j2"
 REPORT_TITLE = "ikbench: prioritized inverse kinematics benchmark"
 METADATA_TITLE = "Run metadata"
+# The first section, above the table of contents: what the run says.
+VERDICT = verdict.VERDICT
 # Sections that depend on the results alone, in page order (after the metadata section);
 # each appears even when its data is absent, saying so.
 RESULT_SECTIONS: tuple[SectionSpec, ...] = (
@@ -32,7 +34,7 @@ RESULT_SECTIONS: tuple[SectionSpec, ...] = (
     family_sections.TOLERANCE,
     family_sections.GAP,
 )
-SECTION_TITLES = (METADATA_TITLE, *(spec.title for spec in RESULT_SECTIONS))
+SECTION_TITLES = (VERDICT.title, METADATA_TITLE, *(spec.title for spec in RESULT_SECTIONS))
 
 
 def load_metadata(csv_path: Path) -> dict[str, Any] | None:
@@ -109,7 +111,7 @@ def _pool_context() -> multiprocessing.context.BaseContext:
 def build_sections(
     results: pd.DataFrame, metadata: dict[str, Any] | None, source: str, workers: int = 1
 ) -> list[Section]:
-    """Every section of the report, in page order.
+    """Every section of the report, in page order: the verdict, the metadata, the rest.
 
     Args:
         workers: Processes that render the sections (their figures are independent); the
@@ -117,10 +119,25 @@ def build_sections(
     """
     head = metadata_section(results, metadata, source)
     if workers <= 1:
-        return [head, *(spec.build(results) for spec in RESULT_SECTIONS)]
+        return [VERDICT.build(results), head, *(spec.build(results) for spec in RESULT_SECTIONS)]
     with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context()) as pool:
-        futures = [pool.submit(spec.build, results) for spec in RESULT_SECTIONS]
-        return [head, *(future.result() for future in futures)]
+        futures = [pool.submit(spec.build, results) for spec in (VERDICT, *RESULT_SECTIONS)]
+        built = [future.result() for future in futures]
+        return [built[0], head, *built[1:]]
+
+
+def render_page(title: str, subtitle: str, sections: list[Section], source: str) -> str:
+    """A self-contained page of ``sections`` (the first above the table of contents)."""
+    environment = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(Path(__file__).parent),
+        autoescape=True,
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+    return environment.get_template(TEMPLATE).render(
+        title=title, subtitle=subtitle, sections=sections, source=source
+    )
 
 
 def render_report(
@@ -130,21 +147,10 @@ def render_report(
     workers: int = 1,
 ) -> str:
     """The report as one HTML string (no external resource)."""
-    environment = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(Path(__file__).parent),
-        autoescape=True,
-        undefined=jinja2.StrictUndefined,
-        trim_blocks=True,
-        lstrip_blocks=True,
-    )
     date = (metadata or {}).get("date_utc", "date unknown")
     subtitle = f"{len(results)} solves from {source}; run of {date}"
-    return environment.get_template(TEMPLATE).render(
-        title=REPORT_TITLE,
-        subtitle=subtitle,
-        sections=build_sections(results, metadata, source, workers),
-        source=source,
-    )
+    sections = build_sections(results, metadata, source, workers)
+    return render_page(REPORT_TITLE, subtitle, sections, source)
 
 
 def write_report(

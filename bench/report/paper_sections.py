@@ -17,11 +17,11 @@ from ikbench.bench.report.paper_tables import (
     PAPER_TESTS,
     PUBLISHED_MULTIPLIER,
     alpha_sweep,
-    format_iterations,
+    format_iteration_frame,
     paper_rows,
     select_variant,
     table2,
-    table2_cells,
+    table2_compact,
 )
 
 PAPER_FAMILY = "paper"
@@ -76,10 +76,11 @@ def _table2(section: Section, results: pd.DataFrame) -> Section:
     caption = (
         f"Table 2: iterations until {rule_text(rows)} [–] for the proposed method "
         "(spring_zeta) and the conventional multiplier method at each α; paper = published, "
-        f"ours = this run, diff = ours − paper; n/c = not converged within the cap "
+        f"ours = this run, diff = ours − paper (one row per method, one cell per test); "
+        f"n/c = not converged within the cap "
         f"({_cap_text(rows)} iterations); '-' = no published number"
     )
-    section.blocks.append(table_block(table2_cells(table2(results)), caption, index=True))
+    section.blocks.append(table_block(table2_compact(table2(results)), caption, index=True))
     lost = [a for a, v in PUBLISHED_MULTIPLIER.items() if np.isnan(v["test1"])]
     section.blocks.append(
         note_block(
@@ -110,7 +111,7 @@ def _alpha(section: Section, results: pd.DataFrame) -> Section:
             "dotted = proposed method (ours)",
         )
     )
-    shown = sweep.map(format_iterations)
+    shown = format_iteration_frame(sweep)
     caption = f"Multiplier iterations until {rule} [–] per test and α; n/c = not converged"
     section.blocks.append(table_block(shown, caption, index=True))
     return section
@@ -130,17 +131,18 @@ def _convergence(section: Section, results: pd.DataFrame) -> Section:
     rows = paper_family(results)
     if rows.empty or "trace_energy_l0" not in rows:
         return section.nodata("no per-iteration energy traces of paper problems in the CSV")
-    colors = plots.method_colors(results)
-    for problem_id, group in rows.groupby("problem_id", sort=False):
+    styles = plots.method_styles(results)
+    for problem_id, group in _one_multiplier_variant(rows).groupby("problem_id", sort=False):
         traces = _traces(group)
         if not traces:
             continue
         threshold = energy_threshold(group.iloc[0])
         unit = energy_unit(group)
-        fig = plots.convergence(traces, colors, threshold, unit)
+        fig = plots.convergence(traces, styles, threshold, unit)
         caption = (
             f"{problem_id}: spring energies V1 (level 0) and V2 (level 1) [{unit}, log] against "
-            "iteration k [–, log beyond 10], one line per method"
+            "iteration k [–, log beyond 10], one line per method (the multiplier at its "
+            "default α; the α sweep is in its own section)"
             + (f"; dashed: stopping threshold V1 = {threshold:g}" if threshold else "")
         )
         section.blocks.append(figure_block(fig, caption, heading=str(problem_id)))
@@ -207,14 +209,14 @@ def _postures(section: Section, results: pd.DataFrame) -> Section:
     rows = paper_family(results)
     if rows.empty:
         return section.nodata("no paper rows in the CSV")
-    colors = plots.method_colors(results)
+    styles = plots.method_styles(results)
     rows = _one_multiplier_variant(rows)
     for problem_id, group in rows.groupby("problem_id", sort=False):
         poses = {str(r["method_label"]): posture(r) for _, r in group.iterrows()}
         poses = {label: pose for label, pose in poses.items() if pose is not None}
         if not poses:
             continue
-        fig = plots.postures(poses, colors, initial=posture(group.iloc[0], "q0"))
+        fig = plots.postures(poses, styles, initial=posture(group.iloc[0], "q0"))
         caption = (
             f"{problem_id}: final posture (joint origins and target frames at q_final_rad) in "
             f"the world x–z plane [mm], one panel per method; {_target_legend(group)}"

@@ -97,7 +97,7 @@ def table2(results: pd.DataFrame, alphas: tuple[float, ...] = TABLE2_ALPHAS) -> 
     for alpha in alphas:
         published = PUBLISHED_MULTIPLIER.get(alpha, dict.fromkeys(ROW_NAMES, math.nan))
         ours = _iterations_by_test(select_variant(rows, "multiplier", alpha=alpha))
-        add(f"alpha={alpha:g}", published, ours)
+        add(f"alpha={float(alpha)!r}", published, ours)
     frame = pd.DataFrame(columns, index=list(ROW_NAMES), dtype=object)
     frame.columns = pd.MultiIndex.from_tuples(frame.columns, names=["method", "source"])
     return frame
@@ -109,20 +109,41 @@ def alpha_sweep(results: pd.DataFrame) -> pd.DataFrame:
     multiplier = rows[rows["method"] == "multiplier"]
     alphas = sorted({float(a) for a in multiplier.get(PARAM_PREFIX + "alpha", ())})
     data = {
-        f"alpha={a:g}": _iterations_by_test(select_variant(rows, "multiplier", alpha=a))
+        f"alpha={float(a)!r}": _iterations_by_test(select_variant(rows, "multiplier", alpha=a))
         for a in alphas
     }
     return pd.DataFrame(data, index=list(ROW_NAMES), dtype=object)
 
 
-def format_iterations(value: float | None) -> str:
-    """Integer counts as integers, averages with two decimals, non-converged as ``n/c``, a
-    solve that was not run as ``not run``."""
+def format_iterations(value: float | None, average: bool = False) -> str:
+    """Counts as integers, averages (``average=True``) always with two decimals,
+    non-converged as ``n/c``, a solve that was not run as ``not run``."""
     if value is None:
         return "not run"
     if math.isnan(value):
         return "n/c"
-    return f"{value:.0f}" if float(value).is_integer() else f"{value:.2f}"
+    return f"{value:.2f}" if average or not float(value).is_integer() else f"{value:.0f}"
+
+
+def format_iteration_frame(frame: pd.DataFrame) -> pd.DataFrame:
+    """Every cell by :func:`format_iterations`; the ``average`` row or column with two
+    decimals."""
+    return pd.DataFrame(
+        {
+            column: [
+                format_iterations(v, average=row == "average" or column == "average")
+                for row, v in frame[column].items()
+            ]
+            for column in frame.columns
+        },
+        index=frame.index,
+    )
+
+
+def _format_diff(value: float, average: bool) -> str:
+    if math.isnan(value):
+        return ""
+    return f"{value:+.2f}" if average else f"{value:+.0f}"
 
 
 def format_table2(frame: pd.DataFrame) -> str:
@@ -133,15 +154,34 @@ def format_table2(frame: pd.DataFrame) -> str:
 def table2_cells(frame: pd.DataFrame) -> pd.DataFrame:
     """:func:`table2` as display strings: ``-`` no published number, ``n/c``, signed diff."""
     shown = frame.copy()
+    averages = [name == "average" for name in frame.index]
     for column in shown.columns:
         source = column[1]
         shown[column] = [
-            ("-" if source == "paper" and math.isnan(v) else format_iterations(v))
+            ("-" if source == "paper" and math.isnan(v) else format_iterations(v, average))
             if source != "diff"
-            else ("" if math.isnan(v) else f"{v:+.2f}".rstrip("0").rstrip("."))
-            for v in frame[column]
+            else _format_diff(v, average)
+            for v, average in zip(frame[column], averages, strict=True)
         ]
     return shown
+
+
+def table2_compact(frame: pd.DataFrame) -> pd.DataFrame:
+    """:func:`table2` with one row per method and one cell per test: ``paper / ours (diff)``
+    (narrow enough for a page; the terminal shows the full :func:`table2_cells`)."""
+    cells = table2_cells(frame)
+    methods = list(dict.fromkeys(cells.columns.get_level_values(0)))
+    data = {}
+    for method in methods:
+        paper, ours, diff = (cells[(method, source)] for source in ("paper", "ours", "diff"))
+        data[method] = [
+            f"{p} / {o}" + (f" ({d})" if d else "")
+            for p, o, d in zip(paper, ours, diff, strict=True)
+        ]
+    table = pd.DataFrame(data, index=cells.index).T
+    table.index.name = "method"
+    table.columns = [f"{name} paper / ours (diff)" for name in table.columns]
+    return table
 
 
 def methods_on_paper_tests(results: pd.DataFrame) -> pd.DataFrame:

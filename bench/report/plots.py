@@ -7,6 +7,7 @@ import io
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import matplotlib as mpl
 import matplotlib.ticker
@@ -93,19 +94,108 @@ def to_svg(fig: Figure, key: str = "") -> str:
     return text
 
 
-def method_colors(results: pd.DataFrame) -> dict[str, tuple[float, ...]]:
-    """A stable colour per method label of ``results``: a viridis ramp over the variants of
-    a method run with several parameter sets (a sweep), a qualitative colour otherwise."""
+class MethodStyle(NamedTuple):
+    """How one method variant is drawn in every figure: colour, marker and line style."""
+
+    color: str
+    marker: str
+    linestyle: str | tuple
+
+
+# Okabe & Ito's colour-blind-safe palette, then Paul Tol's muted one for more methods.
+OKABE_ITO = ("#D55E00", "#0072B2", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000",
+             "#F0E442")  # fmt: skip
+TOL_MUTED = ("#882255", "#117733", "#332288", "#DDCC77", "#88CCEE", "#44AA99", "#999933",
+             "#AA4499")  # fmt: skip
+MARKERS = ("o", "s", "^", "v", "D", "P", "X", "<", ">", "h", "*", "p")
+LINESTYLES = ("-", "--", "-.", ":", (0, (5, 1, 1, 1)), (0, (3, 1, 1, 1, 1, 1)))
+# The built-in methods keep their colour, marker and line in every report; other methods
+# (plugins, peers) take the next free ones in order of their names.
+FIXED_STYLES = {
+    "spring_zeta": MethodStyle(OKABE_ITO[0], "o", "-"),
+    "multiplier": MethodStyle(OKABE_ITO[1], "s", "-"),
+    "dls_nullspace": MethodStyle(OKABE_ITO[2], "^", "-"),
+    "hqp": MethodStyle(OKABE_ITO[3], "v", "--"),
+    "mink": MethodStyle(OKABE_ITO[4], "D", "-."),
+    "spring": MethodStyle(OKABE_ITO[6], "X", ":"),
+}
+
+
+def _shade(color: str, amount: float) -> str:
+    """``color`` mixed with white (amount > 0) or black (amount < 0)."""
+    rgb = np.array(mpl.colors.to_rgb(color))
+    mixed = rgb + (1.0 - rgb) * amount if amount > 0 else rgb * (1.0 + amount)
+    return mpl.colors.to_hex(np.clip(mixed, 0.0, 1.0))
+
+
+def method_styles(results: pd.DataFrame) -> dict[str, MethodStyle]:
+    """A style per method label of ``results``, the same in every figure of a report.
+
+    Each method has a fixed colour, marker and line (:data:`FIXED_STYLES`, else the next free
+    ones by method name). A method's default variant (its label with no non-default
+    parameter; else its first label) gets the method's colour; further variants of it (a
+    parameter sweep) get shades of that colour and other line styles, so a sweep reads as
+    one family of curves.
+    """
     variants = results[["method", "method_label"]].astype(str).drop_duplicates()
-    sizes = variants["method"].map(variants["method"].value_counts())
-    swept = variants.loc[sizes > 1, "method_label"].tolist()
-    others = variants.loc[sizes == 1, "method_label"].tolist()
-    ramp = mpl.colormaps["viridis"](np.linspace(0.0, 0.9, max(len(swept), 1)))
-    qualitative = mpl.colormaps["tab10"].colors
-    palette = [qualitative[i] for i in (3, 1, 6, 8, 9, 7, 0, 4, 5, 2)]
-    colors = {label: tuple(ramp[i]) for i, label in enumerate(swept)}
-    colors.update({label: palette[i % len(palette)] for i, label in enumerate(others)})
-    return colors
+    defaults = set()
+    if "non_default_params" in results:
+        plain = results["non_default_params"].map(lambda names: not tuple(names or ()))
+        defaults = set(results.loc[plain, "method_label"].astype(str))
+    methods = sorted(set(variants["method"]))
+    used = {style.color for style in FIXED_STYLES.values()}
+    free_colors = [c for c in (*OKABE_ITO, *TOL_MUTED) if c not in used]
+    free_markers = [m for m in MARKERS if m not in {st.marker for st in FIXED_STYLES.values()}]
+    base: dict[str, MethodStyle] = {}
+    for i, method in enumerate(m for m in methods if m not in FIXED_STYLES):
+        base[method] = MethodStyle(
+            free_colors[i % len(free_colors)],
+            free_markers[i % len(free_markers)],
+            LINESTYLES[i % len(LINESTYLES)],
+        )
+    styles: dict[str, MethodStyle] = {}
+    for method in methods:
+        style = FIXED_STYLES.get(method) or base[method]
+        labels = variants.loc[variants["method"] == method, "method_label"].tolist()
+        default = next((label for label in labels if label in defaults), None)
+        default = default or (method if method in labels else labels[0])
+        ordered = [default, *(label for label in labels if label != default)]
+        shades = np.linspace(-0.45, 0.6, len(ordered) - 1) if len(ordered) > 1 else []
+        styles[default] = style
+        for k, (label, amount) in enumerate(zip(ordered[1:], shades, strict=True)):
+            linestyle = LINESTYLES[(k + 1) % len(LINESTYLES)]
+            styles[label] = MethodStyle(_shade(style.color, float(amount)), style.marker, linestyle)
+    return styles
+
+
+def method_colors(results: pd.DataFrame) -> dict[str, str]:
+    """The colour of each method label (:func:`method_styles`)."""
+    return {label: style.color for label, style in method_styles(results).items()}
+
+
+def _marks(styles: Mapping[str, MethodStyle], label: str, points: int) -> dict:
+    """Line keyword arguments of a label: its style, markers spread along the curve and
+    offset per label, so that curves that coincide still show every method."""
+    style = styles[label]
+    every = max(points // 6, 1)
+    offset = (list(styles).index(label) * max(every // 4, 1)) % every
+    return {
+        "color": style.color,
+        "marker": style.marker,
+        "linestyle": style.linestyle,
+        "markevery": (offset, every),
+        "markersize": 4,
+        "markerfacecolor": "white",
+        "markeredgecolor": style.color,
+    }
+
+
+def _log_axis(ax: Axes, which: str = "x") -> None:
+    """A log axis with labels on major ticks only (minor labels overlap on short ranges)."""
+    axis = ax.xaxis if which == "x" else ax.yaxis
+    (ax.set_xscale if which == "x" else ax.set_yscale)("log")
+    axis.set_minor_formatter(mpl.ticker.NullFormatter())
+    axis.set_major_locator(mpl.ticker.LogLocator(numticks=6))
 
 
 def _legend_right(fig: Figure, ax: Axes, title: str | None = None) -> None:
@@ -158,7 +248,7 @@ def alpha_iterations(
 
 def convergence(
     traces: Mapping[str, Sequence[np.ndarray]],
-    colors: Mapping[str, tuple[float, ...]],
+    styles: Mapping[str, MethodStyle],
     threshold: float | None,
     energy_unit: str,
 ) -> Figure:
@@ -166,26 +256,27 @@ def convergence(
 
     Args:
         traces: ``{method_label: [trace_level0, trace_level1, ...]}``, energy per iteration.
-        colors: Colour per method label.
+        styles: Style per method label.
         threshold: The stopping threshold on V1, drawn as a dashed line (or None).
         energy_unit: Unit of the energies, for the axis labels.
     """
     n_levels = min(2, max(len(t) for t in traces.values()))
-    fig = figure(9.0, 3.0)
+    fig = figure(9.0, 3.0, wspace=0.3)
     axes = fig.subplots(1, n_levels, squeeze=False)[0]
     for level, ax in enumerate(axes):
         for label, levels in traces.items():
             if level < len(levels) and levels[level].size:
                 values = np.maximum(levels[level], 1e-12)
-                ax.plot(np.arange(values.size), values, color=colors[label], lw=1, label=label)
+                marks = _marks(styles, label, values.size)
+                ax.plot(np.arange(values.size), values, lw=1, label=label, **marks)
         if level == 0 and threshold is not None:
             ax.axhline(threshold, color="k", ls="--", lw=0.8, label=f"V1 = {threshold:g}")
-        ax.set_yscale("log")
+        _log_axis(ax, "y")
         ax.set_xscale("symlog", linthresh=10)
         ax.set_xlim(left=0)
         ax.set_xlabel("iteration k [–]")
         ax.set_ylabel(f"V{level + 1}(q_k) [{energy_unit}]")
-        ax.set_title(f"V{level + 1}: level {level}", fontsize=9)
+        ax.set_title(f"level {level} (V{level + 1})", fontsize=9)
         ax.grid(True, which="major", alpha=0.3)
     _legend_right(fig, axes[0])
     return fig
@@ -215,7 +306,7 @@ def _links(pose: Posture) -> tuple[np.ndarray, list[int]]:
     return np.array(vertices)[:, [0, 2]], marks
 
 
-def _draw_posture(ax: Axes, pose: Posture, color: tuple[float, ...]) -> None:
+def _draw_posture(ax: Axes, pose: Posture, color: str) -> None:
     links, joints = _links(pose)
     ax.plot(links[:, 0], links[:, 1], "-o", markevery=joints, color=color, lw=2, ms=3, zorder=2)
     for i, level in enumerate(pose.target_levels):
@@ -231,7 +322,7 @@ def _draw_posture(ax: Axes, pose: Posture, color: tuple[float, ...]) -> None:
 
 def postures(
     poses: Mapping[str, Posture],
-    colors: Mapping[str, tuple[float, ...]],
+    styles: Mapping[str, MethodStyle],
     columns: int = 6,
     initial: Posture | None = None,
 ) -> Figure:
@@ -239,7 +330,7 @@ def postures(
 
     Args:
         poses: ``{method_label: posture}``.
-        colors: Colour per method label.
+        styles: Style per method label.
         columns: Panels per row.
         initial: The initial posture, drawn in light grey in every panel.
     """
@@ -258,7 +349,7 @@ def postures(
         if initial is not None:
             links = _links(initial)[0]
             ax.plot(links[:, 0], links[:, 1], "-", color="0.8", lw=1.5, zorder=0)
-        _draw_posture(ax, pose, colors[label])
+        _draw_posture(ax, pose, styles[label].color)
         ax.set_title(label, fontsize=7)
         ax.set_aspect("equal")
         ax.set_xlim(min(low[0], -150.0), high[0])
@@ -279,24 +370,23 @@ def postures(
 
 def profiles(
     curves: Mapping[str, pd.DataFrame],
-    colors: Mapping[str, tuple[float, ...]],
+    styles: Mapping[str, MethodStyle],
     n_problems: int,
 ) -> Figure:
     """Performance profiles, one panel per metric.
 
     Args:
         curves: ``{metric title: profile}`` with index tau and one column per method.
-        colors: Colour per method label.
+        styles: Style per method label.
         n_problems: Problems in the profile, for the axis label.
     """
-    fig = figure(9.0, 3.0)
+    fig = figure(9.0, 3.0, wspace=0.3)
     axes = fig.subplots(1, len(curves), squeeze=False)[0]
     for ax, (title, curve) in zip(axes, curves.items(), strict=True):
         for label in curve.columns:
-            ax.step(
-                curve.index, curve[label], where="post", color=colors[label], lw=1.2, label=label
-            )
-        ax.set_xscale("log")
+            marks = _marks(styles, label, len(curve))
+            ax.step(curve.index, curve[label], where="post", lw=1.2, label=label, **marks)
+        _log_axis(ax, "x")
         ax.set_ylim(-0.02, 1.02)
         ax.set_xlabel(f"τ: {title} ≤ τ × best method's [–]")
         ax.set_ylabel(f"fraction of {n_problems} problems [–]")
@@ -308,15 +398,15 @@ def profiles(
 
 def tolerance_curves(
     errors: Mapping[str, Mapping[str, np.ndarray]],
-    colors: Mapping[str, tuple[float, ...]],
+    styles: Mapping[str, MethodStyle],
 ) -> Figure:
     """Success rate against tolerance, one panel per error kind.
 
     Args:
         errors: ``{axis label: {method_label: final errors}}``; NaN counts as a failure.
-        colors: Colour per method label.
+        styles: Style per method label.
     """
-    fig = figure(9.0, 3.0)
+    fig = figure(9.0, 3.0, wspace=0.3)
     axes = fig.subplots(1, len(errors), squeeze=False)[0]
     for ax, (axis_label, by_method) in zip(axes, errors.items(), strict=True):
         finite = np.concatenate([v[np.isfinite(v) & (v > 0)] for v in by_method.values()])
@@ -325,8 +415,9 @@ def tolerance_curves(
         taus = np.geomspace(low, max(high, low * 10), 300)
         for label, values in by_method.items():
             rate = [(np.nan_to_num(values, nan=np.inf) <= tau).mean() for tau in taus]
-            ax.step(taus, rate, where="post", color=colors[label], lw=1.2, label=label)
-        ax.set_xscale("log")
+            marks = _marks(styles, label, taus.size)
+            ax.step(taus, rate, where="post", lw=1.2, label=label, **marks)
+        _log_axis(ax, "x")
         ax.set_ylim(-0.02, 1.02)
         ax.set_xlabel(axis_label)
         ax.set_ylabel("fraction of solves within tolerance [–]")
@@ -336,55 +427,72 @@ def tolerance_curves(
 
 
 def gap_boxes(
-    gaps: Mapping[str, Mapping[str, np.ndarray]], energy_unit: Mapping[str, str]
+    gaps: Mapping[str, Mapping[str, np.ndarray]],
+    energy_unit: Mapping[str, str],
+    styles: Mapping[str, MethodStyle],
 ) -> Figure:
     """Distribution of the level-1 energy gap per method, one panel per robot.
 
     Args:
         gaps: ``{robot: {method_label: energy - reference}}``.
-        energy_unit: Energy unit per robot, for the axis label.
+        energy_unit: Energy unit per robot, for the panel titles.
+        styles: Style per method label (box colours).
     """
-    width = min(3.4 * len(gaps) + 0.5, 9.0)
-    fig = figure(width, 3.2, left_in=0.9, bottom_in=1.0, right=0.97, wspace=0.45)
-    axes = fig.subplots(1, len(gaps), squeeze=False)[0]
-    for ax, (robot, by_method) in zip(axes, gaps.items(), strict=True):
+    columns = min(len(gaps), 3)
+    rows = int(np.ceil(len(gaps) / columns))
+    fig = figure(
+        3.0 * columns + 0.9, 2.9 * rows, left_in=0.9, bottom_in=1.0, right=0.97, wspace=0.5,
+        hspace=0.9,
+    )  # fmt: skip
+    axes = fig.subplots(rows, columns, squeeze=False).ravel()
+    for ax, (robot, by_method) in zip(axes, gaps.items(), strict=False):
         labels = list(by_method)
-        ax.boxplot([by_method[m] for m in labels], showfliers=True)
+        boxes = ax.boxplot([by_method[m] for m in labels], showfliers=True, patch_artist=True)
+        for patch, label in zip(boxes["boxes"], labels, strict=True):
+            patch.set_facecolor(_shade(styles[label].color, 0.6))
+            patch.set_edgecolor(styles[label].color)
         ax.set_xticks(range(1, len(labels) + 1), labels, rotation=30, ha="right", fontsize=7)
         values = np.concatenate([np.asarray(v, dtype=float) for v in by_method.values()])
         values = values[np.isfinite(values)]
         positive = np.abs(values[values != 0])
         linthresh = 10 ** np.floor(np.log10(positive.min())) if positive.size else 1e-9
         ax.set_yscale("symlog", linthresh=linthresh)
+        ax.yaxis.set_minor_formatter(mpl.ticker.NullFormatter())
         if values.size and values.min() >= 0:
             ax.set_ylim(bottom=0)
         ax.axhline(0.0, color="k", lw=0.8)
-        ax.set_ylabel("V2 − V2* [energy unit]")
-        ax.set_title(f"{robot} ({energy_unit[robot]})", fontsize=9)
+        ax.set_title(f"{robot}: V2 − V2* [{energy_unit[robot]}]", fontsize=8)
+        ax.tick_params(axis="y", labelsize=7)
         ax.grid(True, axis="y", alpha=0.3)
+    for ax in axes[len(gaps) :]:
+        ax.set_visible(False)
     return fig
 
 
 def budget_curves(
     panels: Mapping[str, Mapping[str, np.ndarray]],
     budgets: np.ndarray,
-    colors: Mapping[str, tuple[float, ...]],
+    styles: Mapping[str, MethodStyle],
 ) -> Figure:
     """Success rate against time budget with its interval, one panel per robot.
 
     Args:
         panels: ``{robot: {method_label: rows of (rate, low, high) per budget}}``.
         budgets: Budgets, ms.
-        colors: Colour per method label.
+        styles: Style per method label.
     """
     width = min(3.2 * len(panels) + 1.8, 11.0)
     fig = figure(width, 3.0, right=1.0 - 1.7 / width, wspace=0.3)
     axes = fig.subplots(1, len(panels), squeeze=False, sharey=True)[0]
     for ax, (robot, curves) in zip(axes, panels.items(), strict=True):
         for label, values in curves.items():
-            ax.plot(budgets, values[:, 0], "-o", ms=3, color=colors[label], label=label)
-            ax.fill_between(budgets, values[:, 1], values[:, 2], color=colors[label], alpha=0.15)
-        ax.set_xscale("log")
+            style = styles[label]
+            ax.plot(
+                budgets, values[:, 0], marker=style.marker, ms=3, ls=style.linestyle,
+                color=style.color, label=label,
+            )  # fmt: skip
+            ax.fill_between(budgets, values[:, 1], values[:, 2], color=style.color, alpha=0.12)
+        _log_axis(ax, "x")
         ax.set_ylim(-0.02, 1.02)
         ax.set_title(robot, fontsize=9)
         ax.set_xlabel("time budget per query [ms]")

@@ -108,11 +108,11 @@ def _protocol(section: Section, results: pd.DataFrame) -> Section:
     rows = results[results["family"].isin(POSE_FAMILIES)]
     if rows.empty:
         return section.nodata("no 'pose' rows in the CSV (run --suite pose)")
-    colors = plots.method_colors(results)
+    styles = plots.method_styles(results)
     for family, group in rows.groupby("family", sort=False):
         budgets = _budgets(group)
         panels = {robot: _curves(g, budgets) for robot, g in group.groupby("robot", sort=False)}
-        fig = plots.budget_curves(panels, budgets, colors)
+        fig = plots.budget_curves(panels, budgets, styles)
         caption = (
             f"Family {family}: fraction of queries [–] whose verified solve ended within the "
             "time budget [ms, log], per robot and method; bands: 95 % Wilson intervals"

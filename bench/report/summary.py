@@ -57,14 +57,14 @@ def _group_row(all_rows: pd.DataFrame, levels: list[int]) -> dict[str, float | i
         "solves": len(rows),
         "not_applicable": len(all_rows) - len(rows),
         "success_rate": success.value,
-        "success_ci_low": success.low,
-        "success_ci_high": success.high,
+        "success_rate_ci95_low": success.low,
+        "success_rate_ci95_high": success.high,
         "iterations_median": float(iterations.median()),
         "iterations_p90": float(iterations.quantile(0.9)),
         "iterations_max": float(iterations.max()),
         "wall_time_median_s": float(wall.median()),
-        "wall_time_sgm_s": shifted_geometric_mean(wall.to_numpy(), SGM_SHIFT_S),
-        "wall_time_sgm_shift_s": SGM_SHIFT_S,
+        "wall_time_shifted_geomean_s": shifted_geometric_mean(wall.to_numpy(), SGM_SHIFT_S),
+        "geomean_shift_s": SGM_SHIFT_S,
         "time_per_iter_median_s": float(rows["time_per_iter_s"].astype(float).median()),
     }
     for level in levels:
@@ -82,8 +82,8 @@ def summary_table(results: pd.DataFrame) -> pd.DataFrame:
     Success is the ``verified`` column (the common evaluator). Iteration and time statistics
     are over all solves of the group, failed ones included at their measured values (a
     solve stopped by the cap counts with its cap and the time it took). The ratio to the
-    best compares ``wall_time_sgm_s`` with the smallest one among the variants of the same
-    family and robot.
+    fastest compares ``wall_time_shifted_geomean_s`` with the smallest one among the variants
+    of the same family and robot.
 
     Args:
         results: Typed rows of results.csv (:func:`ikbench.bench.results.read_results`).
@@ -99,10 +99,12 @@ def summary_table(results: pd.DataFrame) -> pd.DataFrame:
         records.append({**dict(zip(GROUP_KEYS, keys, strict=True)), **_group_row(rows, levels)})
     table = pd.DataFrame(records)
     best = table.groupby(["family", "robot"], sort=False, dropna=False)[
-        "wall_time_sgm_s"
+        "wall_time_shifted_geomean_s"
     ].transform("min")
-    position = table.columns.get_loc("wall_time_sgm_shift_s") + 1
-    table.insert(position, "wall_time_sgm_ratio_to_best", table["wall_time_sgm_s"] / best)
+    position = table.columns.get_loc("geomean_shift_s") + 1
+    table.insert(
+        position, "wall_time_geomean_vs_fastest", table["wall_time_shifted_geomean_s"] / best
+    )
     return table
 
 

@@ -72,15 +72,74 @@ def _interrupt_on_sigterm() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def progress_bar(total: int, *, quiet: bool, description: str, initial: int = 0) -> tqdm:
-    """A tqdm bar on stderr (solves done, ETA), shown after 1 s, only on a terminal."""
+PLAIN_PROGRESS_EVERY_S = 10.0
+
+
+class LineProgress:
+    """Progress for a log (no terminal, e.g. under ``make`` in CI): a line on stderr about
+    every ``every_s`` seconds, ``description: done / total (percent), elapsed, ETA``, and a
+    last one at the end; the same calls as a tqdm bar."""
+
+    def __init__(
+        self,
+        total: int,
+        description: str,
+        initial: int = 0,
+        every_s: float = PLAIN_PROGRESS_EVERY_S,
+    ) -> None:
+        self.total, self.description, self.n = total, description, initial
+        self.every_s, self.postfix = every_s, ""
+        self.start = self.last = time.monotonic()
+        self.initial = initial
+
+    def __enter__(self) -> LineProgress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def set_postfix(self, refresh: bool = False, **values: Any) -> None:
+        self.postfix = ", ".join(f"{k}={v}" for k, v in values.items())
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        now = time.monotonic()
+        if now - self.last >= self.every_s:
+            self.last = now
+            self._print(now)
+
+    def close(self) -> None:
+        if self.n > self.initial:
+            self._print(time.monotonic(), final=True)
+
+    def _print(self, now: float, final: bool = False) -> None:
+        elapsed = now - self.start
+        done = self.n - self.initial
+        left = self.total - self.n
+        eta = f", ETA {left * elapsed / done:.0f} s" if done and left and not final else ""
+        percent = f" ({100 * self.n / self.total:.0f} %)" if self.total else ""
+        extra = f", {self.postfix}" if self.postfix else ""
+        print(
+            f"{self.description}: {self.n}/{self.total}{percent}, {elapsed:.0f} s{eta}{extra}",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
+def progress_bar(
+    total: int, *, quiet: bool, description: str, initial: int = 0
+) -> tqdm | LineProgress:
+    """Progress on stderr: a tqdm bar (done, ETA, shown after 1 s) on a terminal, else a
+    line every 10 s (:class:`LineProgress`); nothing when ``quiet``."""
+    if not quiet and not sys.stderr.isatty():
+        return LineProgress(total, description, initial)
     return tqdm(
         total=total,
         initial=initial,
         desc=description,
         unit="solve",
         delay=1.0,
-        disable=quiet or not sys.stderr.isatty(),
+        disable=quiet,
         file=sys.stderr,
     )
 

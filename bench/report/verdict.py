@@ -1,0 +1,328 @@
+"""The verdict, first on the page: per family and overall, which method succeeds most, which
+is fastest among verified solves and which has the best priority quality, and the paper's
+claims against this run. Every sentence is generated from the rows; a comparison is stated
+only when a paired test on the same problems supports it (McNemar's exact test for success,
+the Wilcoxon signed-rank test for times and gaps, level 0.05), else the section says that
+the data show no difference."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from ikbench.bench.report.blocks import Section, SectionSpec, note_block, table_block
+from ikbench.bench.report.paper_tables import PUBLISHED_PROPOSED, TABLE2_ALPHAS, table2
+from ikbench.bench.report.stats import ALPHA, mcnemar_p, rate, wilcoxon_p
+
+PAPER_FAMILY = "paper"
+OVERALL = "all families"
+MIN_PAIRED = 5  # fewer common problems than this: no comparison is stated
+HARD_RATE = 0.5  # a family x robot where even the best method solves less is listed
+
+
+@dataclass(frozen=True)
+class Ranked:
+    """A method's score on a metric over its problems (lower ``key`` is better)."""
+
+    label: str
+    key: float
+    text: str
+
+
+def _applicable(rows: pd.DataFrame) -> pd.DataFrame:
+    return rows[rows["status"] != "not_applicable"] if "status" in rows else rows
+
+
+def _query_id(rows: pd.DataFrame) -> pd.Series:
+    """What identifies a query across methods: family, problem and content hash."""
+    return rows["family"].astype(str) + "|" + rows["problem_id"].astype(str)
+
+
+def _per_method(rows: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    rows = rows.assign(query=_query_id(rows))
+    return {
+        str(label): group.drop_duplicates("query").set_index("query")
+        for label, group in rows.groupby("method_label", sort=False)
+    }
+
+
+def _percent(value: float) -> str:
+    return "–" if not math.isfinite(value) else f"{100 * value:.0f} %"
+
+
+def _ms(seconds: float) -> str:
+    value = 1e3 * seconds
+    return f"{value:.3g} ms"
+
+
+def _success(by: dict[str, pd.DataFrame]) -> str:
+    """The most successful method, and whether it beats the runner-up (McNemar)."""
+    ranked = []
+    for label, group in by.items():
+        r = rate(group["verified"])
+        if r.n:
+            ranked.append((-r.value, -r.n, label, r))
+    if not ranked:
+        return "no applicable solve"
+    ranked.sort()
+    best_label, best = ranked[0][2], ranked[0][3]
+    head = (
+        f"{best_label}: {_percent(best.value)} [{100 * best.low:.0f}, {100 * best.high:.0f}] "
+        f"of {best.n}"
+    )
+    if len(ranked) == 1:
+        return head + " (the only method)"
+    second_label, second = ranked[1][2], ranked[1][3]
+    common = by[best_label].index.intersection(by[second_label].index)
+    a = by[best_label].loc[common, "verified"].to_numpy(dtype=bool)
+    b = by[second_label].loc[common, "verified"].to_numpy(dtype=bool)
+    p = mcnemar_p(a, b)
+    if len(common) >= MIN_PAIRED and p < ALPHA:
+        return f"{head}; more than {second_label} ({_percent(second.value)}, McNemar p = {p:.2g})"
+    return (
+        f"{head}; not significantly more than {second_label} ({_percent(second.value)}, "
+        f"McNemar p = {p:.2g})"
+    )
+
+
+def _paired_values(
+    by: dict[str, pd.DataFrame], a: str, b: str, column: str, verified: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """``column`` of ``a`` and ``b`` on the queries both verified (or both ran)."""
+    common = by[a].index.intersection(by[b].index)
+    ids = common
+    if verified:
+        both = by[a].loc[common, "verified"].to_numpy(bool)
+        ids = common[both & by[b].loc[common, "verified"].to_numpy(bool)]
+    return (
+        by[a].loc[ids, column].to_numpy(dtype=float),
+        by[b].loc[ids, column].to_numpy(dtype=float),
+    )
+
+
+def _fastest(by: dict[str, pd.DataFrame]) -> str:
+    """The method with the lowest median wall time of its verified solves, and whether it is
+    faster than the next one on the problems both verified (Wilcoxon)."""
+    ranked = []
+    for label, group in by.items():
+        times = group.loc[group["verified"], "wall_time_s"].to_numpy(dtype=float)
+        if times.size:
+            ranked.append(Ranked(label, float(np.median(times)), _ms(float(np.median(times)))))
+    if not ranked:
+        return "no verified solve"
+    ranked.sort(key=lambda r: r.key)
+    best = ranked[0]
+    head = f"{best.label}: median {best.text}"
+    if len(ranked) == 1:
+        return head + " (the only method with verified solves)"
+    second = ranked[1]
+    ta, tb = _paired_values(by, best.label, second.label, "wall_time_s")
+    if ta.size < MIN_PAIRED:
+        return f"{head}; too few problems both {best.label} and {second.label} solved to compare"
+    ratio = float(np.median(tb / ta))
+    p = wilcoxon_p(ta, tb)
+    if p < ALPHA and ratio > 1:
+        return (
+            f"{head}; {ratio:.2g}× faster than {second.label} (median {second.text}) on the "
+            f"{ta.size} problems both solved (Wilcoxon p = {p:.2g})"
+        )
+    return (
+        f"{head}; not significantly faster than {second.label} ({second.text}; Wilcoxon "
+        f"p = {p:.2g} on {ta.size} problems)"
+    )
+
+
+def _relative_gap(group: pd.DataFrame, level: int) -> pd.Series:
+    gap, ref = f"energy_gap_l{level}", f"energy_ref_l{level}"
+    return group[gap].astype(float) / group[ref].astype(float).where(group[ref] > 0)
+
+
+def _gap_level(rows: pd.DataFrame) -> int | None:
+    """The first level whose best known energy is not zero (the conflicting level, or an
+    unreachable level 0): where the quality of a solution shows beyond success."""
+    levels = int(rows["n_levels"].max()) if len(rows) and "n_levels" in rows else 0
+    for level in range(levels):
+        ref = f"energy_ref_l{level}"
+        if ref in rows and (rows[ref].astype(float) > 0).any():
+            return level
+    return None
+
+
+def _priority(by: dict[str, pd.DataFrame], rows: pd.DataFrame) -> str:
+    """The method with the smallest median relative gap on the conflicting level of its
+    verified solves, and whether it beats the next one (Wilcoxon on the same problems)."""
+    level = _gap_level(rows)
+    if level is None:
+        return "– (every level attainable)"
+    ranked = []
+    for label, group in by.items():
+        # level 0 unattainable: every solve fails the rule, so compare all of them
+        verified = group[group["verified"]] if level > 0 else group
+        gaps = _relative_gap(verified, level).dropna().to_numpy(dtype=float)
+        if gaps.size:
+            median = float(np.median(gaps))
+            ranked.append(Ranked(label, median, f"{100 * median:.2g} % (n = {gaps.size})"))
+    if not ranked:
+        return "no verified solve with a reference"
+    ranked.sort(key=lambda r: r.key)
+    best = ranked[0]
+    solves = "verified solves" if level > 0 else "all solves"
+    head = f"{best.label}: median level-{level} gap to the best known energy {best.text}, {solves}"
+    if len(ranked) == 1:
+        return head
+    second = ranked[1]
+    for frame in (by[best.label], by[second.label]):
+        frame["relative_gap"] = _relative_gap(frame, level)
+    ga, gb = _paired_values(by, best.label, second.label, "relative_gap", verified=level > 0)
+    keep = np.isfinite(ga) & np.isfinite(gb)
+    ga, gb = ga[keep], gb[keep]
+    worst = ranked[-1]
+    tail = f"; worst: {worst.label} ({worst.text})" if len(ranked) > 2 else ""
+    if ga.size < MIN_PAIRED:
+        return f"{head}; too few problems both {best.label} and {second.label} solved{tail}"
+    p = wilcoxon_p(ga, gb)
+    if p < ALPHA and np.median(gb - ga) > 0:
+        return f"{head}; smaller than {second.label}'s {second.text} (Wilcoxon p = {p:.2g}){tail}"
+    return (
+        f"{head}; not significantly smaller than {second.label}'s {second.text} (Wilcoxon "
+        f"p = {p:.2g}){tail}"
+    )
+
+
+def _family_row(family: str, rows: pd.DataFrame, priority: bool = True) -> dict[str, object]:
+    by = _per_method(rows)
+    return {
+        "family": family,
+        "problems": int(_query_id(rows).nunique()),
+        "most successful (95 % CI)": _success(by),
+        "fastest among verified solves": _fastest(by),
+        "best priority quality": _priority(by, rows) if priority else "– (per family)",
+    }
+
+
+def verdict_table(results: pd.DataFrame) -> pd.DataFrame:
+    """One row per family (the paper's experiment aside) and one over all of them."""
+    rows = _applicable(results[results["family"] != PAPER_FAMILY])
+    if rows.empty:
+        return pd.DataFrame()
+    records = [_family_row(str(f), g) for f, g in rows.groupby("family", sort=False)]
+    if len(records) > 1:
+        records.append(_family_row(OVERALL, rows, priority=False))
+    return pd.DataFrame(records)
+
+
+def hard_groups(results: pd.DataFrame) -> pd.DataFrame:
+    """Family × robot groups where even the best method solves less than half."""
+    rows = _applicable(results[results["family"] != PAPER_FAMILY])
+    if rows.empty:
+        return pd.DataFrame()
+    if "tags" in rows:  # unattainable by design: failing them is expected
+        unreachable = rows["tags"].map(lambda tags: "unreachable" in tuple(tags or ()))
+        rows = rows[~unreachable.astype(bool)]
+    records = []
+    for (family, robot), group in rows.groupby(["family", "robot"], sort=False):
+        rates = group.groupby("method_label", sort=False)["verified"].mean()
+        if rates.empty or rates.max() >= HARD_RATE:
+            continue
+        if rates.max() == 0:
+            shown = f"every method 0 % ({len(rates)} methods)"
+        else:
+            ordered = rates.sort_values(ascending=False, kind="stable")
+            shown = ", ".join(f"{label} {_percent(v)}" for label, v in ordered.items())
+        records.append({"family": family, "robot": robot, "success per method": shown})
+    return pd.DataFrame(records)
+
+
+def paper_verdict(results: pd.DataFrame) -> str:
+    """One line on the paper's claims: Table 2's averages, the proposed method against the
+    multiplier at every published α, and the singular test."""
+    paper = results[results["family"] == PAPER_FAMILY]
+    if paper.empty:
+        return ""
+    table = table2(results)
+    ours = table[("proposed", "ours")]["average"]
+    parts = []
+    if ours is not None and math.isfinite(ours):
+        parts.append(
+            f"Table 2: the proposed method averages {ours:.2f} iterations (paper "
+            f"{PUBLISHED_PROPOSED['average']:.2f})"
+        )
+        averages = {
+            a: table[(f"alpha={float(a)!r}", "ours")]["average"]
+            for a in TABLE2_ALPHAS
+            if (f"alpha={float(a)!r}", "ours") in table
+        }
+        run = {a: v for a, v in averages.items() if v is not None}
+        if run:
+            fewer = all(not math.isfinite(v) or ours < v for v in run.values())
+            finite = {a: v for a, v in run.items() if math.isfinite(v)}
+            best = min(finite, key=finite.get) if finite else None
+            best_text = (
+                f"; the multiplier's best is {finite[best]:.2f} at α = {best:g}" if best else ""
+            )
+            verdict = "holds" if fewer else "does not hold"
+            parts.append(
+                f"the claim that it needs fewer iterations than the multiplier at every α in "
+                f"{min(run):g}–{max(run):g} {verdict} here{best_text}"
+            )
+    singular = paper[paper["problem_id"] == "paper/singular"]
+    if not singular.empty and singular["energy_ref_l0"].notna().any():
+        ratios = (
+            (singular["energy_l0"] / singular["energy_ref_l0"]).groupby(singular["method"]).min()
+        )
+        if "spring_zeta" in ratios:
+            others = ratios.drop("spring_zeta")
+            better = others[others < ratios["spring_zeta"]]
+            text = (
+                f"singular test: the proposed method ends at V1/V1* = {ratios['spring_zeta']:.4f}"
+            )
+            if not better.empty:
+                text += ", behind " + ", ".join(f"{m} ({v:.4f})" for m, v in better.items())
+            else:
+                text += ", the closest of all methods"
+            parts.append(text)
+    return "; ".join(parts) + "." if parts else ""
+
+
+def _verdict(section: Section, results: pd.DataFrame) -> Section:
+    if results.empty:
+        return section.nodata("the CSV has no rows")
+    table = verdict_table(results)
+    if not table.empty:
+        section.blocks.append(
+            table_block(
+                table,
+                "Per family and overall: the most successful method (verified rate, 95 % "
+                "Wilson interval, n), the fastest among verified solves (median wall time) and "
+                "the best priority quality (median relative gap of the conflicting level to "
+                "the best known energy), each against the runner-up on the same problems",
+            )
+        )
+    line = paper_verdict(results)
+    if line:
+        section.blocks.append(note_block("The paper's claims in this run: " + line))
+    hard = hard_groups(results)
+    if not hard.empty:
+        section.blocks.append(
+            table_block(
+                hard,
+                f"Where every method fails: family × robot groups in which even the best "
+                f"method verifies less than {100 * HARD_RATE:.0f} % of the problems "
+                "(unreachable problems, unattainable by design, left out)",
+            )
+        )
+    if not section.blocks:
+        return section.nodata("no family rows in the CSV")
+    return section
+
+
+VERDICT = SectionSpec(
+    "verdict",
+    "Verdict",
+    _verdict,
+    "Generated from the rows below: a comparison is stated only where a paired test on the "
+    "same problems supports it (p < 0.05); wall times are from this run's machine.",
+)
