@@ -51,6 +51,7 @@ TIMING_COLUMNS = (
     "time_to_success_s",
     "wall_time_spread_s",
     "timing_runs",  # repeats are made only for queries under 10 ms
+    "floor_time_per_iter_s",
 )
 
 # Column order of the file, group by group: identity, stopping rule, method, outcome, each
@@ -61,8 +62,8 @@ _COLUMN_GROUPS = (
     "stop_energy_tol stop_position_tol_mm stop_orientation_tol_deg stop_levels max_iter",
     "method method_label param_{name} non_default_params",
     "status method_status verified meets_ikbench_tol meets_tracik_tol message iterations "
-    "wall_time_s time_per_iter_s restarts time_to_success_s budget_ms max_restarts "
-    "timing_runs wall_time_spread_s "
+    "wall_time_s time_per_iter_s floor_time_per_iter_s restarts time_to_success_s budget_ms "
+    "max_restarts timing_runs wall_time_spread_s "
     "limit_violation q_dist_rad negative_gap",
     "energy_l{n} pos_err_mm_l{n} rot_err_deg_l{n} energy_ref_l{n} energy_gap_l{n} "
     "energy_ref_source_l{n}",

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-import pinocchio as pin
 
+from ikbench.bench.run.floor import floor_time_per_iteration
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import solve_one
 from ikbench.methods import MethodVariant, UnknownMethodError, parse_method_spec
@@ -40,25 +40,6 @@ class SpeedFigure:
     def ratio(self) -> float:
         """Time per iteration / floor."""
         return self.time_per_iter_s / self.floor_per_iter_s
-
-
-def floor_time_per_iteration(problem: Problem, q: np.ndarray, repeat: int = 2000) -> float:
-    """Seconds for one Pinocchio FK + joint Jacobians + every target's frame Jacobian at q."""
-    model = problem.robot.model
-    data = model.createData()
-    frame_ids = [problem.robot.frame_id(t.frame) for t in problem.targets]
-    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    q = np.asarray(q, dtype=float)
-    best = np.inf
-    for _ in range(5):
-        start = time.perf_counter()
-        for _ in range(repeat):
-            pin.computeJointJacobians(model, data, q)
-            for fid in frame_ids:
-                pin.updateFramePlacement(model, data, fid)
-                pin.getFrameJacobian(model, data, fid, lwa)
-        best = min(best, (time.perf_counter() - start) / repeat)
-    return best
 
 
 def method_time_per_iteration(

@@ -11,7 +11,13 @@ from typing import Any
 import jinja2
 import pandas as pd
 
-from ikbench.bench.report import family_sections, paper_sections, protocol_sections, verdict
+from ikbench.bench.report import (
+    family_sections,
+    paper_sections,
+    protocol_sections,
+    speed_sections,
+    verdict,
+)
 from ikbench.bench.report.blocks import Section, SectionSpec, note_block, table_block
 from ikbench.bench.report.summary import write_summary
 from ikbench.bench.results import read_results
@@ -31,6 +37,7 @@ RESULT_SECTIONS: tuple[SectionSpec, ...] = (
     family_sections.SUMMARY,
     protocol_sections.PROTOCOL,
     family_sections.PROFILES,
+    speed_sections.SPEED,
     family_sections.TOLERANCE,
     family_sections.GAP,
 )

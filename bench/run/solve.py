@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ikbench.bench.results import parse_vector
+from ikbench.bench.run.floor import run_floor
 from ikbench.bench.run.job import REPEAT_BELOW_S, Job
 from ikbench.bench.run.rows import attempt_columns, build_row
 from ikbench.methods import UnknownMethodError, get_method_class, method_origin
@@ -159,7 +160,9 @@ def solve_once(job: Job) -> Solve:
     except Exception as exc:
         outcome = exc
     wall = time.perf_counter() - start
-    return judge_outcome(job, outcome, wall)
+    solve = judge_outcome(job, outcome, wall)
+    solve.row["floor_time_per_iter_s"] = run_floor(job.solved)  # after the timer
+    return solve
 
 
 def restart_configuration(problem: Problem, attempt: int) -> np.ndarray:

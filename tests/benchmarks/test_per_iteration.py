@@ -2,11 +2,10 @@
 
 The problems are the paper's singular test on ``paper9`` and an unreachable Panda problem:
 their targets are out of reach, so the methods run the full iteration cap and set-up is
-amortised. The floor is measured
-in the same process, for the same robot and the final q of the solve
-(:func:`bench.speed.floor_time_per_iteration`). The goals are issue 15's (``SPEED_GOALS``:
-spring_zeta 3x, spring and multiplier 4x, dls_nullspace 5x); the ratio is reported, and
-fails the test only with ``--ikbench-speed-goal-fail``.
+amortised. The floor is measured in the same process, for the same robot and the final q of
+the solve (:func:`ikbench.bench.run.floor.floor_time_per_iteration`). The goals are issue
+15's (``SPEED_GOALS``: spring_zeta 3x, spring and multiplier 4x, dls_nullspace 5x); the ratio
+is reported, and fails the test only with ``--ikbench-speed-goal-fail``.
 """
 
 from __future__ import annotations
@@ -16,7 +15,8 @@ import pinocchio as pin
 import pytest
 
 from ikbench.bench.measure.benchmarks import SPEED_GOALS, solve_extra_info, timed_solve
-from ikbench.bench.measure.speed import SpeedFigure, floor_time_per_iteration, speed_problems
+from ikbench.bench.measure.speed import SpeedFigure, speed_problems
+from ikbench.bench.run.floor import floor_time_per_iteration
 from ikbench.problems import Problem, Status, TaskStack
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
