@@ -9,7 +9,8 @@ is its spring energy V_l (Eq. 20).
 Damped pseudo-inverse (Nakamura & Hanafusa 1986; Wampler 1986):
 ``X^# y = X^T (X X^T + lambda^2 I)^{-1} y``, computed with a Cholesky factorization
 (compiled, in place), never an explicit inverse; when ``lambda = 0`` and ``X X^T`` is
-singular the minimum-norm least-squares solution (LAPACK ``gelsd``, SVD) is used instead.
+singular the minimum-norm least-squares solution (a one-sided Jacobi SVD, the cut-off of
+LAPACK ``gelsd``) is used instead.
 
 ``variant="siciliano"`` -- the recursive form of Siciliano & Slotine (1991), any number
 of levels::
@@ -25,8 +26,12 @@ damped inverse: ``dq = sum_l P_{l-1} A_l^# b_l`` (two levels:
 
 ``P_l`` is the exact orthogonal projector onto the null space of the stacked levels
 0..l (the recursive update of Baerlocher & Boulic 2004 is exact for orthogonal
-projectors); ``(A_l P_{l-1})^+ (A_l P_{l-1}) = V_r V_r^T`` from an SVD, with singular
-values below ``RANK_RCOND`` times the largest treated as zero (LAPACK ``gesdd``). Only the
+projectors); ``(A_l P_{l-1})^+ (A_l P_{l-1})`` is ``V_r V_r^T``, with singular values
+below ``RANK_RCOND`` times the largest treated as zero: ``Q Q^T`` from a Householder QR of
+``X^T`` when its R proves full row rank, else from a one-sided Jacobi SVD
+(:mod:`ikbench.methods.framework.small_linalg`: no LAPACK call, no allocation; the QR
+reflects onto the largest remaining joint coordinate, so the zeroed column of a clamped
+joint stays exactly zero in P and the joint gets no motion from a lower level). Only the
 task inverses are damped. The whole iteration after Pinocchio's pass is one compiled call,
 :func:`dls_iteration`.
 
@@ -72,6 +77,17 @@ from ikbench.methods.framework.driver import (
     method_buffers,
 )
 from ikbench.methods.framework.protocol import Parameter
+from ikbench.methods.framework.small_linalg import (
+    householder_qr,
+    jacobi_svd,
+    min_norm_solve,
+    qr_abs_det,
+    qr_certifies_rank,
+    qr_work_size,
+    subtract_row_space,
+    subtract_row_space_qr,
+    svd_work_size,
+)
 from ikbench.methods.framework.warmup import CompiledMethod
 from ikbench.problems import Problem, Result, TaskStack
 from ikbench.problems.compiled import fseg, inline, iseg, jit
@@ -88,6 +104,7 @@ FIXED, MANIPULABILITY, SIGMA_MIN, ENERGY = range(4)
 PARAMS, FLAGS, LEVEL_PTR, LEVEL_ROWS, SQRT_SPRING, PROJECTOR, WORK = range(
     N_LOOP_SLOTS, N_LOOP_SLOTS + 7
 )
+QR_WORK, QR_ORDER, SVD_WORK, SINGULAR = range(N_LOOP_SLOTS + 7, N_LOOP_SLOTS + 11)
 
 
 @inline
@@ -102,9 +119,10 @@ def _product(A, B, out):
 
 
 @jit
-def damped_solve(X, y, lambda_sq, gram, out):
-    """``out = X^T (X X^T + lambda^2 I)^{-1} y`` by Cholesky; min-norm least squares
-    (LAPACK gelsd) if ``X X^T + lambda^2 I`` is not positive definite. ``gram``: m*m work."""
+def cholesky_damped_solve(X, y, lambda_sq, gram, z, out):
+    """``out = X^T (X X^T + lambda^2 I)^{-1} y`` by an in-place Cholesky; False, out
+    untouched, if ``X X^T + lambda^2 I`` is not positive definite. ``gram``: m*m work, ``z``:
+    m work."""
     m, n = X.shape
     for i in range(m):
         for j in range(i + 1):
@@ -113,50 +131,70 @@ def damped_solve(X, y, lambda_sq, gram, out):
                 s += X[i, k] * X[j, k]
             gram[i * m + j] = s
         gram[i * m + i] += lambda_sq
-    z = y.copy()
-    if cholesky_solve(gram, m, z):
-        for k in range(n):
-            s = 0.0
-            for i in range(m):
-                s += X[i, k] * z[i]
-            out[k] = s
-    else:
-        out[:] = np.linalg.lstsq(X, y)[0]
+        z[i] = y[i]
+    if not cholesky_solve(gram, m, z):
+        return False
+    for k in range(n):
+        s = 0.0
+        for i in range(m):
+            s += X[i, k] * z[i]
+        out[k] = s
+    return True
 
 
 @jit
-def damping_sq(X, rule, lambda_max_sq, eps):
-    """lambda^2 for the matrix X under the rule code (see the module docstring)."""
-    if rule == FIXED or rule == ENERGY:
-        return lambda_max_sq
+def damped_solve(X, y, lambda_sq, gram, z, svd_work, s, out):
+    """``out = X^# y`` (:func:`cholesky_damped_solve`), or the minimum-norm least-squares
+    solution ``X^+ y`` (Jacobi SVD) if ``X X^T + lambda^2 I`` is not positive definite.
+    Returns True if the SVD of X was computed (it is then in ``svd_work`` and ``s``)."""
+    if cholesky_damped_solve(X, y, lambda_sq, gram, z, out):
+        return False
     m, n = X.shape
-    s = np.zeros(m)  # all m singular values, zeros when m > n
-    s[: min(m, n)] = np.linalg.svd(X, full_matrices=False)[1]
-    if rule == SIGMA_MIN:
-        sigma_min = s.min() if m > 0 else np.inf
-        return (1.0 - (sigma_min / eps) ** 2) * lambda_max_sq if sigma_min < eps else 0.0
-    ratio = 1.0  # manipulability: w / w_0 = prod(s_i / eps), without overflow
-    for value in s:
-        ratio *= value / eps
-    return lambda_max_sq * (1.0 - ratio) ** 4 if ratio < 1.0 else 0.0
+    jacobi_svd(X, svd_work, s, True)
+    min_norm_solve(m, n, svd_work, s, y, out)
+    return True
 
 
 @jit
-def project_out(P, X):
-    """``P <- P - X^+ X`` in place, X = A P (exact orthogonal projector update, SVD)."""
-    if X.shape[0] == 0:
+def damping_sq(X, rule, lambda_max_sq, eps, qr_work, order, svd_work, s):
+    """lambda^2 for the matrix X under the rule code (see the module docstring); the
+    singular values of an m x n X are all m of them, zeros when m > n. Returns
+    (lambda^2, whether the SVD of X was computed into ``svd_work`` and ``s``)."""
+    m, n = X.shape
+    if rule == FIXED or rule == ENERGY:
+        return lambda_max_sq, False
+    if m > n:  # sigma_min = 0 and w = 0: full damping, no decomposition needed
+        return lambda_max_sq, False
+    if rule == SIGMA_MIN:
+        jacobi_svd(X, svd_work, s, False)
+        sigma_min = np.inf
+        for i in range(m):
+            sigma_min = min(sigma_min, s[i])
+        damping = (1.0 - (sigma_min / eps) ** 2) * lambda_max_sq if sigma_min < eps else 0.0
+        return damping, True
+    # manipulability: w / w_0 = prod(s_i / eps) = prod(|R_kk| / eps), R from X^T = Q R
+    householder_qr(X, qr_work, order)
+    ratio = qr_abs_det(m, n, qr_work, eps)
+    return (lambda_max_sq * (1.0 - ratio) ** 4 if ratio < 1.0 else 0.0), False
+
+
+@jit
+def project_out(P, X, qr_work, order, svd_work, s, have_svd):
+    """``P <- P - X^+ X`` in place, X = A P (the exact orthogonal projector update; the
+    singular values of X below ``RANK_RCOND`` times the largest count as zero): ``Q Q^T``
+    from the Householder QR of X^T when it certifies full row rank, else from the Jacobi SVD
+    (reused if ``have_svd``)."""
+    m, n = X.shape
+    if m == 0:
         return
-    _, s, vt = np.linalg.svd(X, full_matrices=False)
-    if s.size == 0 or s[0] == 0.0:
-        return
-    n = P.shape[0]
-    for a in range(n):
-        for b in range(n):
-            total = 0.0
-            for i in range(s.size):
-                if s[i] > RANK_RCOND * s[0]:
-                    total += vt[i, a] * vt[i, b]
-            P[a, b] -= total
+    if m <= n and not have_svd:
+        householder_qr(X, qr_work, order)
+        if qr_certifies_rank(m, n, qr_work, order, RANK_RCOND):
+            subtract_row_space_qr(P, m, n, qr_work, order)
+            return
+    if not have_svd:
+        jacobi_svd(X, svd_work, s, False)
+    subtract_row_space(P, m, n, svd_work, s, RANK_RCOND)
 
 
 @jit
@@ -175,48 +213,57 @@ def dls_iteration(sf, si, mf, mi):
     rule, chiaverini = iseg(mi, FLAGS)[0], iseg(mi, FLAGS)[1]
     ptr, rows, weights = iseg(mi, LEVEL_PTR), iseg(mi, LEVEL_ROWS), fseg(mf, mi, SQRT_SPRING)
     P, dq, work = fseg(mf, mi, PROJECTOR).reshape((n, n)), fseg(mf, mi, DQ), fseg(mf, mi, WORK)
+    qr_work, order = fseg(mf, mi, QR_WORK), iseg(mi, QR_ORDER)
+    svd_work, s = fseg(mf, mi, SVD_WORK), fseg(mf, mi, SINGULAR)
     P[:, :] = 0.0
     for j in range(n):
         P[j, j] = 1.0
     dq[:] = 0.0
+    projected = False  # P = I until the first projection: then X = A P = A exactly
     n_levels = ptr.size - 1
     for level in range(n_levels):
         start, size = ptr[level], ptr[level + 1] - ptr[level]
         if size == 0:
             continue
         A = work[: size * n].reshape((size, n))
-        X = work[m * n : m * n + size * n].reshape((size, n))
+        X = work[m * n : m * n + size * n].reshape((size, n)) if projected else A
         b, solution = work[2 * m * n : 2 * m * n + size], work[2 * m * n + m : 2 * m * n + m + n]
-        gram = work[2 * m * n + m + n :]
+        z, gram = work[2 * m * n + m + n : 2 * m * n + 2 * m + n], work[2 * m * n + 2 * m + n :]
         for i in range(size):
             r, w = rows[start + i], weights[start + i]
             for c in range(n):
                 A[i, c] = jacobian[r, c] * w
             b[i] = e[r] * w
-        _product(A, P, X)  # A_l P_{l-1}
-        energy_term = 0.5 * level_energy[level] if rule == ENERGY else 0.0
-        if chiaverini:
-            damped_solve(
-                A, b, damping_sq(A, rule, lambda_max_sq, eps) + energy_term, gram, solution
-            )
-            for a in range(n):
-                s = 0.0
-                for c in range(n):
-                    s += P[a, c] * solution[c]
-                dq[a] += s
-        else:
+        if projected:
+            _product(A, P, X)  # A_l P_{l-1}
+        if not chiaverini:
             for i in range(size):
-                s = 0.0
+                total = 0.0
                 for c in range(n):
-                    s += A[i, c] * dq[c]
-                b[i] -= s
-            damped_solve(
-                X, b, damping_sq(X, rule, lambda_max_sq, eps) + energy_term, gram, solution
-            )
+                    total += A[i, c] * dq[c]
+                b[i] -= total
+        inverted = A if chiaverini else X  # the matrix the level's damped inverse is of
+        lambda_sq, have_svd = damping_sq(
+            inverted, rule, lambda_max_sq, eps, qr_work, order, svd_work, s
+        )
+        if rule == ENERGY:
+            lambda_sq += 0.5 * level_energy[level]
+        solved_by_svd = damped_solve(inverted, b, lambda_sq, gram, z, svd_work, s, solution)
+        have_svd = have_svd or solved_by_svd
+        if chiaverini:
+            for a in range(n):
+                total = 0.0
+                for c in range(n):
+                    total += P[a, c] * solution[c]
+                dq[a] += total
+        else:
             for a in range(n):
                 dq[a] += solution[a]
         if level < n_levels - 1:
-            project_out(P, X)
+            project_out(
+                P, X, qr_work, order, svd_work, s, have_svd and (not chiaverini or not projected)
+            )
+            projected = True
     _cap_step(dq, gain, max_step)
     return end_iteration(sf, si, mf, mi)
 
@@ -250,7 +297,11 @@ def dls_segments(problem: Problem, stack: TaskStack, params: dict) -> list:
         (LEVEL_ROWS, np.concatenate([*rows, np.zeros(0, dtype=np.int64)]).astype(np.int64)),
         (SQRT_SPRING, np.sqrt(stack.spring[np.concatenate([*rows, np.zeros(0, dtype=int)])])),
         (PROJECTOR, np.zeros(n * n)),
-        (WORK, np.zeros(2 * m * n + m + n + m * m)),
+        (WORK, np.zeros(2 * m * n + 2 * m + n + m * m)),
+        (QR_WORK, np.zeros(qr_work_size(m, n))),
+        (QR_ORDER, np.zeros(n, dtype=np.int64)),
+        (SVD_WORK, np.zeros(svd_work_size(m, n))),
+        (SINGULAR, np.zeros(m)),
     ]
 
 

@@ -24,6 +24,7 @@ from ikbench.problems import Problem, Result, Robot, Status
 TWO_PI = 2.0 * math.pi
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 RANK_RCOND = 1e-10
+PROJECTOR_COLUMN_ORDER = 1  # -1: reversed, a rounding-level change (the tests)
 
 
 class OracleStack:
@@ -466,14 +467,23 @@ def damping_sq(X: np.ndarray, rule: str, lambda_max_sq: float, eps: float) -> fl
 
 
 def project_out(P: np.ndarray, X: np.ndarray) -> None:
-    """``P <- P - X^+ X`` in place, X = A P (exact orthogonal projector update)."""
+    """``P <- P - X^+ X`` in place, X = A P (exact orthogonal projector update).
+
+    The SVD is of X's columns that are not exactly zero (a clamped joint's zeroed column, a
+    joint no row of the level moves), taken in ``PROJECTOR_COLUMN_ORDER``: such a column adds
+    nothing to ``X^+ X``, and leaving it in lets LAPACK's rounding put ~1e-17 into that
+    joint's row of P, whose sign then decides whether a joint at its limit is clamped again
+    (the compiled path keeps these entries exactly zero)."""
     if X.shape[0] == 0:
         return
-    _, s, vt = svd(X, full_matrices=False, check_finite=False)
-    if s.size == 0 or s[0] == 0.0:
+    live = np.flatnonzero(np.any(X != 0.0, axis=0))[::PROJECTOR_COLUMN_ORDER]
+    if live.size == 0:
+        return
+    _, s, vt = svd(X[:, live], full_matrices=False, check_finite=False)
+    if s[0] == 0.0:
         return
     v = vt[s > RANK_RCOND * s[0]]
-    P -= v.T @ v
+    P[np.ix_(live, live)] -= v.T @ v
 
 
 def dls_solve(problem: Problem, params: dict) -> Result:

@@ -10,10 +10,17 @@ other summation orders, so they agree to rounding; along a whole solve:
   same level energies in the trace;
 * where they are not (a solve that amplifies a 1e-16 change: a symmetric saddle left by
   rounding, a joint hitting a limit by a hair, a multiplier oscillating for hundreds of
-  iterations), no other summation order can reproduce the oracle's q; there the compiled
-  path must stay within 100 x the oracle's own sensitivity (the larger move of its final q
-  when its e and J are rounded differently or q0 moves by 1e-13 rad), and such cases are
-  listed in the test output and must not include the spring methods.
+  iterations, a null-space projector of a nearly singular level), no other summation order
+  can reproduce the oracle's q; there the compiled path must stay within 100 x the oracle's
+  own sensitivity (the largest move of its final q when its e and J are rounded
+  differently, q0 moves by 1e-13 rad, or, for ``dls_nullspace``, its projectors' SVDs take
+  the columns in reverse order), and such cases are listed in the test output and must not
+  include the spring methods.
+
+The oracle's projector update leaves out X's exactly-zero columns (clamped joints), as the
+compiled QR/Jacobi path does exactly: with them, LAPACK's ~1e-17 in a clamped joint's row of
+the projector decides by its sign whether the joint is clamped again, and the compiled path
+could not follow the oracle on problems whose joints reach their limits.
 """
 
 from __future__ import annotations
@@ -73,8 +80,9 @@ def problems() -> list[Problem]:
 
 def oracle_sensitivity(spec: str, problem: Problem, oracle_q: np.ndarray) -> float:
     """How far the oracle's own final q moves under rounding-level changes: the rounding of
-    e and J (the compiled TaskStack in place of Pinocchio's frame calls), or q0 moved by
-    1e-13 rad along a fixed direction."""
+    e and J (the compiled TaskStack in place of Pinocchio's frame calls), q0 moved by
+    1e-13 rad along a fixed direction, or (``dls_nullspace``) the rounding of its projectors
+    (their SVDs of the columns in reverse order)."""
     original = _numpy_oracle.OracleStack
     _numpy_oracle.OracleStack = TaskStack
     try:
@@ -84,7 +92,14 @@ def oracle_sensitivity(spec: str, problem: Problem, oracle_q: np.ndarray) -> flo
     robot = problem.robot
     x0 = robot.coordinates(problem.q0) + 1e-13 * np.cos(np.arange(robot.nv))
     moved = oracle_solve(spec, dataclasses.replace(problem, q0=robot.configuration(x0))).q
-    return float(max(np.abs(restacked - oracle_q).max(), np.abs(moved - oracle_q).max()))
+    finals = [restacked, moved]
+    if spec.startswith("dls_nullspace"):
+        _numpy_oracle.PROJECTOR_COLUMN_ORDER = -1
+        try:
+            finals.append(oracle_solve(spec, problem).q)
+        finally:
+            _numpy_oracle.PROJECTOR_COLUMN_ORDER = 1
+    return float(max(np.abs(q - oracle_q).max() for q in finals))
 
 
 @pytest.mark.parametrize("spec", SPECS)
