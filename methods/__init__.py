@@ -23,8 +23,13 @@ from ikbench.methods.framework.registry import (
 from ikbench.methods.hqp import Hqp
 from ikbench.methods.mink_qp import MinkQp
 from ikbench.methods.multiplier import Multiplier
+from ikbench.methods.pink_qp import PinkQp
+from ikbench.methods.rtb_gn import RtbGn
+from ikbench.methods.rtb_lm import RtbLm
+from ikbench.methods.rtb_nr import RtbNr
 from ikbench.methods.spring import Spring
 from ikbench.methods.spring_zeta import SpringZeta, next_zeta
+from ikbench.methods.tracik import TracIk
 
 BUILTIN_METHODS: tuple[type[MethodProtocol], ...] = (
     Spring,
@@ -33,6 +38,11 @@ BUILTIN_METHODS: tuple[type[MethodProtocol], ...] = (
     DlsNullspace,
     MinkQp,
     Hqp,
+    PinkQp,
+    RtbLm,
+    RtbNr,
+    RtbGn,
+    TracIk,
 )
 for _method in BUILTIN_METHODS:
     register_method(_method)
@@ -48,10 +58,15 @@ __all__ = (
     "MinkQp",
     "Multiplier",
     "Parameter",
+    "PinkQp",
     "PluginError",
+    "RtbGn",
+    "RtbLm",
+    "RtbNr",
     "Spring",
     "SpringZeta",
     "Step",
+    "TracIk",
     "UnknownMethodError",
     "get_method_class",
     "iterate",

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from ikbench.methods.framework.single_pose import single_pose_refusal
 from ikbench.problems import Problem
 
 Priorities = Literal["strict", "weighted", "none"]
@@ -19,6 +20,9 @@ class Capabilities:
     Attributes:
         max_targets: Most targets it takes (None: any number).
         max_levels: Most priority levels it takes (None: any number).
+        max_frames: Most distinct target frames it takes (None: any number). A method that
+            takes one frame takes several targets on it only if they agree (one pose:
+            :mod:`ikbench.methods.framework.single_pose`).
         priorities: ``strict`` (lexicographic: a lower level never costs a higher one),
             ``weighted`` (levels traded by weights or a schedule) or ``none``.
         position_only: Whether it takes position-only targets.
@@ -33,6 +37,7 @@ class Capabilities:
 
     max_targets: int | None = None
     max_levels: int | None = None
+    max_frames: int | None = None
     priorities: Priorities = "strict"
     position_only: bool = True
     manifold: bool = True
@@ -47,7 +52,13 @@ class Capabilities:
             return f"takes at most {self.max_targets} target(s); the problem has {len(targets)}"
         if self.max_levels is not None and problem.n_levels > self.max_levels:
             return f"takes at most {self.max_levels} level(s); the problem has {problem.n_levels}"
-        if not self.position_only and any(t.rotation is None for t in targets):
+        if self.max_frames == 1 and (refusal := single_pose_refusal(problem)):
+            return refusal
+        if self.max_frames is not None and len({t.frame for t in targets}) > self.max_frames:
+            return f"takes targets on at most {self.max_frames} frame(s)"
+        # one frame: a position-only target merges into a full pose on the same frame
+        merged = self.max_frames == 1 and any(t.rotation is not None for t in targets)
+        if not self.position_only and not merged and any(t.rotation is None for t in targets):
             return "takes full-pose targets only; the problem has a position-only target"
         if not self.floating_base and robot.has_floating_base:
             return f"takes no floating base; robot {robot.name!r} has one"
@@ -58,6 +69,10 @@ class Capabilities:
     def summary(self) -> str:
         """One line for ``ikbench list``."""
         targets = "any" if self.max_targets is None else str(self.max_targets)
+        if self.max_frames == 1:
+            targets += " on one frame (several only if they agree: one pose)"
+        elif self.max_frames is not None:
+            targets += f" on at most {self.max_frames} frames"
         levels = "any" if self.max_levels is None else str(self.max_levels)
         kinds = "full pose and position" if self.position_only else "full pose"
         extras = [name for name in ("manifold", "floating_base") if getattr(self, name)]

@@ -1,0 +1,160 @@
+"""``pink``: QP-based differential IK with the pink library (pin-pink) on the same Pinocchio
+model (module named ``pink_qp`` so that it is never confused with the ``pink`` package).
+
+Each iteration of :func:`ikbench.methods.iterate` (whose Pinocchio pass makes the common
+stopping decision) updates a ``pink.Configuration`` at the same q_k and returns
+``pink.solve_ik(configuration, tasks, dt=1, ...)`` as the step, a tangent vector of the
+Pinocchio model (applied with ``pin.integrate`` on a manifold or a floating base).
+
+Tasks: one ``pink.tasks.FrameTask`` per target, costs as ``mink``'s
+(:mod:`ikbench.methods.mink_qp`): ``position_cost = sqrt(w_l K_f)``, ``orientation_cost =
+sqrt(w_l K_m)`` with the level weight ``w_l = level_weight_ratio^-l``, ``lm_damping = 1/4``
+(pink's LM term ``lm_damping ||W e||^2`` is then V_w/2, as in Eq. 26) and the global
+damping δ·w_min (``damping="problem"``; a number is used as is, energy unit). pink's error is
+the body-frame SE(3) logarithm ``log(T_frame^-1 T_target)`` with its exact Jacobian. A
+position-only target gets ``orientation_cost = 0`` and, at every iteration, the frame's
+current rotation as its target rotation (no rotation coupling). ``priority="constraint"``
+passes the top level as pink ``constraints=`` (hard equalities) instead.
+
+Joint limits: ``pink.limits.ConfigurationLimit`` (gain ``limit_gain``) on a copy of the
+model in which the joints that wrap (:attr:`ikbench.problems.Robot.wrap_joints`) have no
+limit, so that the driver's wrap policy, not the QP, keeps them in range; no velocity
+limit (dt = 1 is not a time step). The copy is made once per Robot object in
+:meth:`PinkQp.prepare`, outside the timer. QP solver: ``solver`` through qpsolvers.
+"""
+
+from __future__ import annotations
+
+import weakref
+from typing import Any
+
+import numpy as np
+import pink
+import pinocchio as pin
+from pink.limits import ConfigurationLimit
+from pink.tasks import FrameTask
+
+from ikbench.methods.framework.capabilities import Capabilities
+from ikbench.methods.framework.driver import iterate
+from ikbench.methods.framework.protocol import Method, MethodParameterError, Parameter
+from ikbench.problems import Problem, Result, Robot, TaskStack
+
+PINK_SOLVERS = ("daqp", "osqp", "proxqp", "quadprog")
+UNLIMITED = 1e30  # above pink's 1e20 "no limit" threshold
+
+_MODELS: weakref.WeakKeyDictionary[Robot, pin.Model] = weakref.WeakKeyDictionary()
+
+
+def pink_model(robot: Robot) -> pin.Model:
+    """A copy of the robot's model whose wrapping joints have no position limit (pink stores
+    its limits on the model it is given; built once per Robot object)."""
+    if robot not in _MODELS:
+        model = pin.Model(robot.model)
+        lower, upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+        b = robot.bounds
+        wrapping = b.q_index[b.wrap]
+        lower[wrapping], upper[wrapping] = -UNLIMITED, UNLIMITED
+        model.lowerPositionLimit, model.upperPositionLimit = lower, upper
+        _MODELS[robot] = model
+    return _MODELS[robot]
+
+
+def frame_tasks(problem: Problem, ratio: float, lm_damping: float) -> list[FrameTask]:
+    """One FrameTask per target, costs sqrt(w_l K) (see the module docstring)."""
+    tasks = []
+    for target in problem.targets:
+        weight = ratio ** (-target.level)
+        task = FrameTask(
+            target.frame,
+            position_cost=float(np.sqrt(weight * target.kf)),
+            orientation_cost=float(np.sqrt(weight * target.km)) if target.has_orientation else 0.0,
+            lm_damping=lm_damping,
+        )
+        if target.has_orientation:
+            task.set_target(pin.SE3(target.rotation, np.asarray(target.position)))
+        tasks.append(task)
+    return tasks
+
+
+class PinkQp(Method):
+    """pink FrameTasks on the Pinocchio model, priority by level weights or top level as
+    constraints."""
+
+    name = "pink"
+    description = "pink QP differential IK on the same Pinocchio model"
+    capabilities = Capabilities(priorities="weighted", joint_limits="constraint")
+    parameters = {
+        "priority": Parameter(
+            "weights",
+            "weights: cost ratio between levels; constraint: top level hard",
+            ("weights", "constraint"),
+        ),
+        "level_weight_ratio": Parameter(
+            1e3,
+            "energy weight of level l is ratio^-l (weights mode), dimensionless",
+            minimum=0.0,
+            exclusive_minimum=True,
+        ),
+        "solver": Parameter("daqp", "QP solver used by pink through qpsolvers", PINK_SOLVERS),
+        "lm_damping": Parameter(
+            0.25, "pink's LM damping, unitless; 1/4 gives the V/2 term of Eq. 26", minimum=0.0
+        ),
+        "damping": Parameter(
+            "problem", "pink's Tikhonov damping, energy/rad^2; 'problem' = delta x lowest weight"
+        ),
+        "limit_gain": Parameter(
+            0.95,
+            "pink ConfigurationLimit gain in (0, 1]",
+            minimum=0.0,
+            exclusive_minimum=True,
+            maximum=1.0,
+        ),
+    }
+
+    def _damping(self, problem: Problem) -> float:
+        value = self.params["damping"]
+        ratio = float(self.params["level_weight_ratio"])
+        if value in (None, "problem"):
+            return float(problem.damping) * ratio ** (-(problem.n_levels - 1))
+        damping = float(value)
+        if not (np.isfinite(damping) and damping >= 0):
+            raise MethodParameterError(f"method {self.name!r}: damping={value!r} is out of range")
+        return damping
+
+    def prepare(self, problem: Problem) -> None:
+        """The model copy with pink's limits (once per Robot object), before the timer."""
+        pink_model(problem.robot)
+
+    def solve(self, problem: Problem) -> Result:
+        model = pink_model(problem.robot)
+        data = model.createData()
+        configuration = pink.Configuration(model, data, np.array(problem.q0, dtype=float))
+        tasks = frame_tasks(
+            problem, float(self.params["level_weight_ratio"]), float(self.params["lm_damping"])
+        )
+        pairs = list(zip(tasks, problem.targets, strict=True))
+        position_only = [(task, target) for task, target in pairs if target.rotation is None]
+        hard = self.params["priority"] == "constraint"
+        constraints = [task for task, target in pairs if hard and target.level == 0]
+        objective = [task for task in tasks if task not in constraints]
+        limits: list[Any] = []
+        if problem.robot.has_limits:
+            limits = [ConfigurationLimit(model, config_limit_gain=float(self.params["limit_gain"]))]
+        solver, damping = self.params["solver"], self._damping(problem)
+
+        def step(q: np.ndarray, stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
+            configuration.update(q)
+            for task, target in position_only:
+                rotation = configuration.get_transform_frame_to_world(target.frame).rotation
+                task.set_target(pin.SE3(rotation, np.asarray(target.position)))
+            return pink.solve_ik(
+                configuration,
+                objective,
+                dt=1.0,
+                solver=solver,
+                damping=damping,
+                limits=limits,
+                constraints=constraints or None,
+            )
+
+        return iterate(problem, step, info={"damping": damping})

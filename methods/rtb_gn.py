@@ -1,0 +1,17 @@
+"""``rtb_gn``: the Robotics Toolbox for Python's compiled Gauss-Newton solver, ``ETS.ik_GN``:
+``dq = (J^T W J)^+ J^T W e`` (SVD when ``pinv``, else a column-pivoting QR). Robot, query,
+stopping rule, loop and joint limits: :mod:`ikbench.methods.framework.rtb_model`.
+"""
+
+from __future__ import annotations
+
+from ikbench.methods.framework.rtb_model import RtbMethod, loop_parameters, pinv_parameters
+
+
+class RtbGn(RtbMethod):
+    """The Toolbox's ik_GN (C++)."""
+
+    name = "rtb_gn"
+    description = "Robotics Toolbox ik_GN (C++ Gauss-Newton), one pose, own loop"
+    solver = "ik_GN"
+    parameters = {**pinv_parameters(), **loop_parameters()}

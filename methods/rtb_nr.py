@@ -1,0 +1,18 @@
+"""``rtb_nr``: the Robotics Toolbox for Python's compiled Newton-Raphson solver,
+``ETS.ik_NR``: ``dq = J^+ e`` (the damped pseudo-inverse when ``pinv``, always on a
+chain of other than 6 joints; ``J^-1 e`` otherwise). Robot, query, stopping rule, loop and
+joint limits: :mod:`ikbench.methods.framework.rtb_model`.
+"""
+
+from __future__ import annotations
+
+from ikbench.methods.framework.rtb_model import RtbMethod, loop_parameters, pinv_parameters
+
+
+class RtbNr(RtbMethod):
+    """The Toolbox's ik_NR (C++)."""
+
+    name = "rtb_nr"
+    description = "Robotics Toolbox ik_NR (C++ Newton-Raphson), one pose, own loop"
+    solver = "ik_NR"
+    parameters = {**pinv_parameters(), **loop_parameters()}
