@@ -8,6 +8,7 @@ joints that are not part of the benchmark (fingers, legs) locked at their neutra
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
@@ -80,11 +81,13 @@ class CatalogRobot:
     def build(self) -> Robot:
         """A fresh :class:`Robot`; URDF robots get the package-relative source
         ``example-robot-data:<urdf>``, so that a problem's hash does not depend on where the
-        package is installed."""
+        package is installed, and wrap their revolute joints whose range spans at least
+        2 pi (:attr:`Robot.full_turn_joints`: the UR5's six, whose limits are +-pi);
+        every other bounded joint clamps (Section 6.2)."""
         if self.builder is not None:
             return self.builder()
         assert self.urdf is not None
-        return Robot.from_urdf(
+        robot = Robot.from_urdf(
             example_robot_urdf(self.urdf),
             name=self.name,
             frames=self.roles.frames,
@@ -93,6 +96,7 @@ class CatalogRobot:
             source=f"{DISTRIBUTION}:{self.urdf}",
             floating_base=self.floating_base,
         )
+        return dataclasses.replace(robot, wrap_joints=robot.full_turn_joints)
 
 
 def _placement(z: float) -> pin.SE3:

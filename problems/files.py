@@ -115,13 +115,18 @@ def read_raw(path: Path) -> Any:
         raise ProblemFileError(path, [FileIssue("-", "", f"not valid YAML/JSON: {exc}")]) from None
 
 
-def _wrap_joints(spec: RobotSpec, joint_names: Sequence[str]) -> tuple[str, ...]:
+def _wrap_joints(
+    spec: RobotSpec, joint_names: Sequence[str], default: Sequence[str] = ()
+) -> tuple[str, ...]:
+    """The joints that wrap: ``default`` (a built-in robot's), with the file's policy on top
+    (``wrap`` adds a joint, ``clamp`` removes one)."""
     unknown = [j for j in spec.limit_policy if j not in joint_names]
     if unknown:
         raise ProblemDefinitionError(
             "robot.limit_policy", f"unknown joints {unknown}; joints: {', '.join(joint_names)}"
         )
-    return tuple(j for j, policy in spec.limit_policy.items() if policy == "wrap")
+    policy = dict.fromkeys(default, "wrap") | dict(spec.limit_policy)
+    return tuple(j for j in joint_names if policy.get(j) == "wrap")
 
 
 def _extra_frame(spec: Any) -> ExtraFrame:
@@ -172,7 +177,10 @@ def _robot(spec: RobotSpec, base: Path, cache: dict) -> Robot:
         return robot
     key = (spec.name, tuple(sorted(spec.limit_policy.items())))
     if key not in cache:
-        cache[key] = dataclasses.replace(robot, wrap_joints=_wrap_joints(spec, robot.joint_names))
+        wrap = _wrap_joints(spec, robot.joint_names, robot.wrap_joints)
+        cache[key] = (
+            robot if wrap == robot.wrap_joints else dataclasses.replace(robot, wrap_joints=wrap)
+        )
     return cache[key]
 
 
@@ -258,10 +266,18 @@ def load_problems(path: str | Path) -> list[Problem]:
     return problems
 
 
+def _limit_policy(robot: Robot, default: Sequence[str] = ()) -> dict[str, Any]:
+    """The ``limit_policy`` entry of the joints whose policy differs from ``default``."""
+    differs = {j: "wrap" for j in robot.wrap_joints if j not in default}
+    differs |= {j: "clamp" for j in default if j not in robot.wrap_joints}
+    return {"limit_policy": differs} if differs else {}
+
+
 def _robot_entry(robot: Robot) -> dict[str, Any]:
-    policy = {"limit_policy": dict.fromkeys(robot.wrap_joints, "wrap")} if robot.wrap_joints else {}
     if robot.name in ROBOTS and get_robot(robot.name).source == robot.source:
+        policy = _limit_policy(robot, get_robot(robot.name).wrap_joints)
         return {"name": robot.name, "length_unit": robot.length_unit, **policy}
+    policy = _limit_policy(robot)
     if not Path(robot.source).is_file():
         raise ProblemDefinitionError(
             "robot", f"robot {robot.name!r} is neither built in nor a URDF"

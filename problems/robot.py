@@ -209,6 +209,18 @@ class Robot:
         )
 
     @property
+    def full_turn_joints(self) -> tuple[str, ...]:
+        """Bounded revolute joints whose range spans at least 2 pi: the joints that wrap by
+        default on the built-in robots (:mod:`ikbench.problems.catalog`)."""
+        b = self.bounds
+        return tuple(
+            name
+            for name, lower, upper in zip(b.names, b.lower, b.upper, strict=True)
+            if _is_revolute(self.model.joints[self.model.getJointId(name)])
+            and upper - lower >= 2 * math.pi
+        )
+
+    @property
     def has_limits(self) -> bool:
         """Whether any joint has a finite position limit."""
         return bool(self.bounds.names)
@@ -319,6 +331,14 @@ class Robot:
             extra_frames=tuple(extra_frames),
             wrap_joints=tuple(wrap_joints),
         )
+
+
+_REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
+
+
+def _is_revolute(joint: pin.JointModel) -> bool:
+    """Whether a one-coordinate joint rotates (revolute, aligned or not)."""
+    return joint.shortname() in _REVOLUTE
 
 
 @contextmanager

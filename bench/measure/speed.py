@@ -17,7 +17,8 @@ import pinocchio as pin
 
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import solve_one
-from ikbench.methods import MethodVariant, UnknownMethodError, parse_method_spec
+from ikbench.methods import MethodVariant, UnknownMethodError, get_method_class, parse_method_spec
+from ikbench.methods.framework.capabilities import capabilities_of
 from ikbench.problems import ROBOTS, SUITES, Problem, build_suite, paper_problems
 
 SPEED_PROBLEM_ID = "paper/singular"  # runs the full 1000 iterations: setup is amortized
@@ -76,6 +77,11 @@ def method_time_per_iteration(
     return best, iterations, q
 
 
+def refusal(variant: MethodVariant, problem: Problem) -> str:
+    """Why the variant's method cannot take ``problem`` ("" if it can)."""
+    return capabilities_of(get_method_class(variant.name)).refusal(problem)
+
+
 def speed_problems() -> list[Problem]:
     """paper9's singular test and an unreachable Panda problem (both run long)."""
     paper = next(p for p in paper_problems() if p.id == SPEED_PROBLEM_ID)
@@ -90,7 +96,8 @@ def measure_speed(
     problem: Problem | Sequence[Problem] | None = None,
     repeat: int = 5,
 ) -> list[SpeedFigure]:
-    """Per-iteration time of each variant and the floor, on the same problems and q."""
+    """Per-iteration time of each variant and the floor, on the same problems and q (a
+    variant whose method cannot take a problem is left out there)."""
     if problem is None:
         problems = speed_problems()
     else:
@@ -98,6 +105,8 @@ def measure_speed(
     figures = []
     for item in problems:
         for variant in variants:
+            if refusal(variant, item):  # e.g. a single-frame peer on a two-frame problem
+                continue
             per_iter, iterations, q = method_time_per_iteration(item, variant, repeat)
             floor = floor_time_per_iteration(item, q)
             figures.append(SpeedFigure(variant.label, item.id, iterations, per_iter, floor))
@@ -122,8 +131,21 @@ def format_speed_table(figures: Sequence[SpeedFigure]) -> str:
 # spring_zeta and mink (daqp) against the floor, and their solve times.
 SPRING_ZETA_SPEC = "spring_zeta"
 MINK_SPEC = "mink:solver=daqp"
+PINK_SPEC = "pink:solver=daqp"
 RATIO_SUITES: tuple[str, ...] = ("paper", "reachable")
 COMPILED_SPECS = ("spring_zeta", "spring", "multiplier", "dls_nullspace")
+# The peers beside spring_zeta on TRAC-IK's protocol (issue 11): one pose, Panda and UR5.
+PEER_SPECS: tuple[str, ...] = (
+    SPRING_ZETA_SPEC,
+    "rtb_lm",
+    "rtb_lm:method=sugihara",
+    "rtb_lm:method=wampler",
+    "rtb_nr",
+    "rtb_gn",
+    "tracik",
+    PINK_SPEC,
+)
+PEER_SUITE, PEER_ROBOTS, PEER_COUNT = "pose", ("panda", "ur5"), 10
 
 
 def available_variants(specs: Sequence[str]) -> tuple[list[MethodVariant], list[str]]:
@@ -168,16 +190,55 @@ def solve_time_ratios(
     return pd.DataFrame(records).to_string(index=False, float_format=lambda v: f"{v:.3f}")
 
 
+def peer_speed_table(
+    variants: Sequence[MethodVariant], problems: Sequence[Problem], repeat: int = 3
+) -> str:
+    """One line per variant on the same problems: verified successes, median solve time
+    (best of ``repeat`` per problem, harness timer), median iterations, median time per
+    iteration (solve time / iterations, where a method reports iterations) and the median
+    solve time relative to the first variant's."""
+    records = []
+    for variant in variants:
+        best, iterations, verified = [], [], 0
+        for problem in problems:
+            rows = [solve_one(Job(problem, variant)).row for _ in range(repeat)]
+            fastest = min(rows, key=lambda r: r["wall_time_s"])
+            best.append(fastest["wall_time_s"])
+            iterations.append(fastest["iterations"])
+            verified += bool(fastest["verified"])
+        per_iter = [t / i for t, i in zip(best, iterations, strict=True) if i > 0]
+        records.append(
+            {
+                "method": variant.label,
+                "verified": f"{verified}/{len(problems)}",
+                "solve_median_ms": float(np.median(best)) * 1e3,
+                "iterations_median": float(np.median(iterations)),
+                "per_iter_us": float(np.median(per_iter)) * 1e6 if per_iter else np.nan,
+            }
+        )
+    frame = pd.DataFrame(records)
+    frame["solve_vs_first"] = frame["solve_median_ms"] / frame["solve_median_ms"].iloc[0]
+    return frame.to_string(index=False, float_format=lambda v: f"{v:.3f}")
+
+
+def peer_problems(count: int = PEER_COUNT) -> list[Problem]:
+    """``count`` problems of the pose family on each of the Panda and the UR5."""
+    return build_suite(PEER_SUITE, count, robots=PEER_ROBOTS)
+
+
 def speed_report(repeat: int = 5) -> str:
-    """The compiled methods and mink (daqp) per iteration vs the floor on paper9 and the
-    Panda, and the mink / spring_zeta median solve times.
+    """The compiled methods, mink and pink (daqp) per iteration vs the floor on paper9 and
+    the Panda, the mink / spring_zeta median solve times, and the peers (the Robotics
+    Toolbox's solvers, TRAC-IK, pink) beside spring_zeta on the pose family.
 
     A method or suite that is not registered is skipped with a note.
     """
     variants, notes = available_variants([SPRING_ZETA_SPEC, MINK_SPEC])
     compiled, more = available_variants(COMPILED_SPECS)
-    parts = [format_speed_table(measure_speed([*compiled, *variants[1:]], repeat=repeat))]
-    notes += more
+    pink, missing_pink = available_variants([PINK_SPEC])
+    per_iteration = [*compiled, *variants[1:], *pink]
+    parts = [format_speed_table(measure_speed(per_iteration, repeat=repeat))]
+    notes += more + missing_pink
     suites = [suite for suite in RATIO_SUITES if suite in SUITES]
     notes += [
         f"suite {suite!r} not registered; skipped" for suite in RATIO_SUITES if suite not in SUITES
@@ -185,4 +246,12 @@ def speed_report(repeat: int = 5) -> str:
     if len(variants) == 2 and suites:
         parts += ["\nMedian solve time ratios (best of 3 per problem)"]
         parts += [solve_time_ratios(variants[1], variants[0], suites, repeat=min(repeat, 3))]
+    peers, missing = available_variants(PEER_SPECS)
+    notes += missing
+    if PEER_SUITE in SUITES and len(peers) > 1:
+        parts += [
+            f"\nPeers beside spring_zeta: {PEER_SUITE!r}, {PEER_COUNT} problems on each of "
+            f"{', '.join(PEER_ROBOTS)} (best of {min(repeat, 3)} per problem)"
+        ]
+        parts += [peer_speed_table(peers, peer_problems(), repeat=min(repeat, 3))]
     return "\n".join([*parts, *notes])

@@ -147,8 +147,10 @@ def table2_cells(frame: pd.DataFrame) -> pd.DataFrame:
 def methods_on_paper_tests(results: pd.DataFrame) -> pd.DataFrame:
     """Every method variant on Tests 1-4: iterations per test (NaN = not converged), their
     average, and the median solve wall time in ms; multiplier variants other than the
-    default alpha are left to :func:`alpha_sweep`."""
+    default alpha are left to :func:`alpha_sweep`; methods that cannot take the tests
+    (``not_applicable`` rows) are left out."""
     rows = paper_rows(results)
+    rows = rows[rows["status"] != "not_applicable"]
     data = {}
     for label, group in rows.groupby("method_label", sort=False):
         first = group.iloc[0]

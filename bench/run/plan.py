@@ -28,14 +28,31 @@ class PlanError(IkBenchError, ValueError):
 
 MULTIPLIER_ALPHAS = tuple(round(0.1 * k, 1) for k in range(2, 13))  # 0.2, 0.3, ..., 1.2
 BASELINE_METHODS: tuple[str, ...] = ("dls_nullspace", "mink", "hqp")
+# The IK solvers practitioners use (issue 11); a problem outside a peer's capabilities (e.g.
+# two frames for the single-pose solvers) is a not_applicable row.
+PEER_METHODS: tuple[str, ...] = (
+    "pink",
+    "rtb_lm",
+    "rtb_lm:method=sugihara",
+    "rtb_lm:method=wampler",
+    "rtb_nr",
+    "rtb_gn",
+    "tracik",
+)
 PAPER_METHODS: tuple[str, ...] = (
     "spring",
     "spring_zeta",
     *(f"multiplier:alpha={alpha}" for alpha in MULTIPLIER_ALPHAS),
     *BASELINE_METHODS,
+    *PEER_METHODS,
 )
 # Methods run on every suite unless ``--method`` is given.
-GENERAL_METHODS: tuple[str, ...] = ("spring_zeta", "multiplier", *BASELINE_METHODS)
+GENERAL_METHODS: tuple[str, ...] = (
+    "spring_zeta",
+    "multiplier",
+    *BASELINE_METHODS,
+    *PEER_METHODS,
+)
 SUITE_METHODS: dict[str, tuple[str, ...]] = {"paper": PAPER_METHODS}
 ONE_START = Attempts()
 # Timing runs of every job faster than 10 ms, per run size (``--repeat`` overrides).

@@ -29,8 +29,10 @@ class Capabilities:
         manifold: Whether it takes continuous joints (configurations on a manifold).
         floating_base: Whether it takes a free-flyer root joint.
         joint_limits: How it treats joint limits: ``clamp`` (Section 6.2, the shared
-            driver's policy), ``wrap``, ``constraint`` (inside its optimisation), ``reject``
-            (refuses an out-of-range result) or ``ignore``.
+            driver's policy: clamp, or wrap modulo 2 pi the joints the robot's limit policy
+            wraps, :attr:`ikbench.problems.Robot.wrap_joints`), ``wrap``, ``constraint``
+            (inside its optimisation), ``reject`` (refuses an out-of-range result) or
+            ``ignore``.
         own_loop: Whether it iterates in compiled code with its own stopping test (its
             iterations are its own; no per-iteration trace).
     """
@@ -77,9 +79,12 @@ class Capabilities:
         kinds = "full pose and position" if self.position_only else "full pose"
         extras = [name for name in ("manifold", "floating_base") if getattr(self, name)]
         loop = "own compiled loop" if self.own_loop else "shared driver"
+        limits = self.joint_limits
+        if limits == "clamp":
+            limits = "clamp (wrap where the robot's limit policy wraps)"
         return (
             f"targets: {targets} ({kinds}); levels: {levels}, {self.priorities} priority; "
-            f"joint limits: {self.joint_limits}; {', '.join(extras) or 'plain joints only'}; {loop}"
+            f"joint limits: {limits}; {', '.join(extras) or 'plain joints only'}; {loop}"
         )
 
 

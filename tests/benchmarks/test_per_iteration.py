@@ -43,6 +43,8 @@ def test_time_per_iteration(
         rounds=3 if ikbench_timing else 1,
         warmup_rounds=1 if ikbench_timing else 0,
     )
+    if solve.row["status"] == Status.NOT_APPLICABLE:  # e.g. a single-pose peer, two frames
+        pytest.skip(solve.row["message"])
     assert solve.row["status"] != Status.ERROR, solve.row["message"]
     evaluated = solve.row["iterations"] + 1  # q_0 ... q_iterations, one Pinocchio pass each
     solve_time = benchmark.stats.stats.min if ikbench_timing else solve.row["wall_time_s"]
