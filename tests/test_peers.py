@@ -204,3 +204,22 @@ def test_a_position_only_pose_uses_the_toolbox_mask() -> None:
     assert solve.row["status"] == Status.CONVERGED
     assert solve.row["pos_err_mm_l0"] <= position_only.stopping.position_tol * 1000.0
     assert math.isnan(solve.row["rot_err_deg_l0"]) or solve.row["rot_err_deg_l0"] >= 0
+
+
+def test_coverage_matrix_counts_the_solves_a_method_can_take() -> None:
+    import pandas as pd
+
+    from ikbench.bench.report.summary import coverage_matrix
+
+    results = pd.DataFrame(
+        {
+            "method_label": ["tracik", "tracik", "tracik", "spring_zeta", "spring_zeta"],
+            "family": ["paper", "paper", "pose", "paper", "paper"],
+            "status": ["not_applicable", "not_applicable", "converged", "converged", "max_iter"],
+        }
+    )
+    table = coverage_matrix(results)
+    assert table.to_dict("records") == [
+        {"method": "tracik", "paper": "0 / 2", "pose": "1 / 1"},
+        {"method": "spring_zeta", "paper": "2 / 2", "pose": "–"},
+    ]

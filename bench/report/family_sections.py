@@ -17,7 +17,7 @@ from ikbench.bench.report.profiles import (
     performance_ratios,
     tau_grid,
 )
-from ikbench.bench.report.summary import SGM_SHIFT_S, summary_table
+from ikbench.bench.report.summary import SGM_SHIFT_S, coverage_matrix, summary_table
 
 CONFLICT_FAMILY = "conflict"
 GAP_LEVEL = 1  # the second priority level (the paper's V2)
@@ -71,6 +71,17 @@ def _summary(section: Section, results: pd.DataFrame) -> Section:
     summary = summary_table(results)
     if summary.empty:
         return section.nodata("the CSV has no rows")
+    coverage = coverage_matrix(results)
+    if (coverage.iloc[:, 1:] != "–").to_numpy().sum() > 0:
+        section.blocks.append(
+            table_block(
+                coverage,
+                "Coverage: per method × family, the solves of problems the method can take "
+                "out of all its solves (the rest are not_applicable rows, counted apart from "
+                "failures; – = not run)",
+                heading="Coverage",
+            )
+        )
     for family, rows in _by_family(summary):
         caption = (
             f"Family {family}: per method × robot, success rate [%], iterations [–], wall time "

@@ -46,6 +46,35 @@ def applicable(rows: pd.DataFrame) -> pd.DataFrame:
     return rows[rows["status"] != NOT_APPLICABLE]
 
 
+def coverage_matrix(results: pd.DataFrame) -> pd.DataFrame:
+    """Which families each method variant can take: one row per method variant, one column
+    per family, each cell "taken / solves" (solves that were not ``not_applicable`` out of
+    all of the variant's solves of the family; "–" where it has none), in first-seen order.
+
+    Args:
+        results: Typed rows of results.csv (:func:`ikbench.bench.results.read_results`).
+    """
+    if results.empty:
+        return pd.DataFrame()
+    family = results["family"].fillna("(no family)").astype(str).replace("", "(no family)")
+    frame = pd.DataFrame(
+        {
+            "method": results["method_label"].astype(str),
+            "family": family,
+            "taken": results["status"] != NOT_APPLICABLE,
+        }
+    )
+    counts = frame.groupby(["method", "family"], sort=False)["taken"].agg(["sum", "size"])
+    cells = {key: f"{int(row['sum'])} / {int(row['size'])}" for key, row in counts.iterrows()}
+    methods = list(dict.fromkeys(frame["method"]))
+    families = list(dict.fromkeys(frame["family"]))
+    table = pd.DataFrame(
+        [[cells.get((m, f), "–") for f in families] for m in methods], columns=families
+    )
+    table.insert(0, "method", methods)
+    return table
+
+
 def _group_row(all_rows: pd.DataFrame, levels: list[int]) -> dict[str, float | int | str]:
     """Statistics of one method x family x robot group, over the problems it can take."""
     rows = applicable(all_rows)
