@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test]'
-	$(BIN)/python -m ikbench.methods.framework.warmup  # numba kernels into the user cache
+	$(BIN)/python -c "from ikbench.methods.framework.warmup import warm_up; print(f'ikbench: compiled kernels ready in {warm_up():.1f} s')"  # numba kernels into the user cache
 	touch $(STAMP)
 
 bench: $(STAMP)  ## the default benchmark suite -> reports/latest/

@@ -7,12 +7,13 @@ import dataclasses
 import math
 
 import numpy as np
+import pinocchio as pin
 import pytest
 import yaml
 
 from ikbench.methods import parse_method_spec
 from ikbench.methods.framework.driver import LimitPolicy
-from ikbench.problems import ROBOTS, Robot, build_suite, get_robot
+from ikbench.problems import ROBOTS, Robot, build_suite, evaluate, get_robot
 from ikbench.problems.files import dump_problems, load_problems
 from ikbench.problems.robot_data import example_robot_urdf
 
@@ -96,3 +97,37 @@ def test_a_problem_file_can_clamp_a_joint_that_wraps_by_default(tmp_path) -> Non
     document["problems"][0]["robot"] = {"name": "ur5"}
     path.write_text(yaml.safe_dump(document))
     assert load_problems(path)[0].robot is get_robot("ur5")  # the default: all six wrap
+
+
+def _pose_problem(robot_name: str, q_solution: np.ndarray):
+    """A one-target problem whose target is the tool pose at ``q_solution``."""
+    problem = build_suite("pose", count=1, robots=[robot_name])[0]
+    robot = problem.robot
+    target = problem.targets[0]
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q_solution)
+    placement = data.oMf[robot.frame_id(target.frame)]
+    moved = dataclasses.replace(target, position=placement.translation, rotation=placement.rotation)
+    return dataclasses.replace(problem, targets=(moved,))
+
+
+def test_the_evaluator_refuses_a_solution_outside_the_limits() -> None:
+    panda = get_robot("panda")
+    q = 0.5 * (panda.lower_limits + panda.upper_limits)
+    q[0] = panda.upper_limits[0] + 0.05  # the target's own configuration is out of range
+    problem = _pose_problem("panda", q)
+    outside = evaluate(problem, q)
+    assert outside.target_position_error.max() < 1e-12  # the pose is exact ...
+    assert outside.limit_violation == pytest.approx(0.05)
+    assert not outside.converged  # ... but it is not a solution
+
+
+def test_a_wrapping_joint_is_within_its_limits_modulo_two_pi() -> None:
+    ur5 = get_robot("ur5")
+    q = np.array([0.3, -1.0, 1.2, -0.4, 0.8, 0.2])
+    problem = _pose_problem("ur5", q)
+    turned = q.copy()
+    turned[0] += 2 * math.pi  # the same posture, outside [-pi, pi]
+    evaluation = evaluate(problem, turned)
+    assert evaluation.limit_violation == 0.0 and evaluation.converged
+    assert ur5.wrap_joints

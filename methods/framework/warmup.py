@@ -1,6 +1,6 @@
 """Compile the kernels of the built-in compiled methods into the numba cache (run by
 ``make`` right after installing, so that the first ``ikbench run`` or ``make test`` loads
-them instead of compiling; ``python -m ikbench.methods.framework.warmup``), and load them
+them instead of compiling; ``make`` calls :func:`warm_up`), and load them
 once per process before any timed solve (:class:`CompiledMethod`)."""
 
 from __future__ import annotations
