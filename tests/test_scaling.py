@@ -20,12 +20,16 @@ from ikbench.bench.cli import main
 from ikbench.bench.measure.overhead import format_overhead_table, measure_overhead
 from ikbench.bench.measure.speed import available_variants
 from ikbench.bench.results import TIMING_COLUMNS, results_frame
+from ikbench.bench.run import executors
 from ikbench.bench.run.batch import run_jobs
 from ikbench.bench.run.executors import (
+    CHUNK_JOBS,
+    TASKS_PER_WORKER,
     DaskExecutor,
     ExecutorError,
     ProcessExecutor,
     SerialExecutor,
+    chunk_sizes,
     local_cluster,
     make_executor,
 )
@@ -239,3 +243,21 @@ def test_speed_report_skips_unregistered_methods_with_a_note() -> None:
     variants, notes = available_variants(["spring_zeta", "no_such_method"])
     assert [v.name for v in variants] == ["spring_zeta"]
     assert notes == ["no_such_method: method not registered; skipped"]
+
+
+@pytest.mark.parametrize("n_jobs, workers", [(0, 2), (1, 2), (15, 2), (100, 2), (5000, 64)])
+def test_dask_chunks_cover_every_job_once_and_keep_the_workers_busy(n_jobs, workers) -> None:
+    sizes = chunk_sizes(n_jobs, workers)
+    assert sum(sizes) == n_jobs and all(0 < size <= CHUNK_JOBS for size in sizes)
+    if n_jobs >= workers * TASKS_PER_WORKER:
+        assert len(sizes) >= workers * TASKS_PER_WORKER
+
+
+def test_dask_rows_sent_in_chunks_are_the_serial_rows(
+    sample_jobs: list[Job], serial_frame: pd.DataFrame, dask_address: str, monkeypatch
+) -> None:
+    monkeypatch.setattr(executors, "TASKS_PER_WORKER", 1)  # chunks of several solves
+    assert max(chunk_sizes(len(sample_jobs), 2)) > 1
+    executor = DaskExecutor(dask_address)
+    frame = results_frame(s.row for s in run_jobs(sample_jobs, quiet=True, executor=executor))
+    pd.testing.assert_frame_equal(untimed(frame), untimed(serial_frame))

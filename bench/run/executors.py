@@ -119,6 +119,8 @@ class ProcessExecutor:
 
 
 _APPLIED_SETUPS: set[int] = set()
+CHUNK_JOBS = 16  # jobs per Dask task at most: a task costs the scheduler about a millisecond
+TASKS_PER_WORKER = 4  # at least this many tasks per worker, so that the load stays balanced
 
 
 def _dask_solve(setup: WorkerSetup, job: Job) -> tuple[dict[str, Any], float]:
@@ -130,6 +132,28 @@ def _dask_solve(setup: WorkerSetup, job: Job) -> tuple[dict[str, Any], float]:
         _APPLIED_SETUPS.add(key)
     row = solve_one(job).row
     return row, time.perf_counter() - start
+
+
+def _dask_solve_chunk(
+    setup: WorkerSetup, jobs: Sequence[Job]
+) -> list[tuple[dict[str, Any], float] | str]:
+    """Task run on a Dask worker: :func:`_dask_solve` for each job of a chunk; a job that
+    fails outside ``solve_one`` gives its message, and the others still run."""
+    out: list[tuple[dict[str, Any], float] | str] = []
+    for job in jobs:
+        try:
+            out.append(_dask_solve(setup, job))
+        except Exception as exc:
+            out.append(f"{type(exc).__name__}: {exc}")
+    return out
+
+
+def chunk_sizes(n_jobs: int, workers: int) -> list[int]:
+    """Sizes of the chunks ``n_jobs`` jobs are sent in: at most :data:`CHUNK_JOBS` jobs, and
+    at least :data:`TASKS_PER_WORKER` chunks per worker when there are enough jobs."""
+    size = max(1, min(CHUNK_JOBS, n_jobs // max(1, workers * TASKS_PER_WORKER)))
+    full, rest = divmod(n_jobs, size)
+    return [size] * full + ([rest] if rest else [])
 
 
 @contextmanager
@@ -168,8 +192,11 @@ class DaskExecutor:
     A worker that dies while solving is restarted by its nanny and the task retried; when
     the scheduler gives up (``KilledWorker``, after ``distributed.scheduler.allowed-failures``
     + 1 deaths; 1 + 1 on the local cluster), the task may only have been queued on a worker
-    that another task killed, so it is run once more, alone on the cluster, after the others;
-    only if it kills its worker again does it become an ``error`` row.
+    that another task killed, so each of its solves is run once more, alone on the cluster,
+    after the others; only a solve that kills its worker again becomes an ``error`` row.
+
+    Solves are sent in chunks (:func:`chunk_sizes`): a task costs the scheduler far more
+    than a sub-millisecond solve.
     """
 
     name = "dask"
@@ -195,17 +222,28 @@ class DaskExecutor:
 
         with ExitStack() as stack:
             client = self._client(stack)
-            futures = {self._submit(client, i, job): i for i, job in enumerate(jobs)}
+            futures: dict[Any, list[int]] = {}
+            start = 0
+            for size in chunk_sizes(len(jobs), self.workers):
+                indices = list(range(start, start + size))
+                futures[self._submit_chunk(client, indices, jobs)] = indices
+                start += size
             suspects: list[int] = []
             try:
                 for future in as_completed(futures):
-                    index = futures[future]
+                    indices = futures[future]
                     try:
-                        yield self._finished(index, jobs[index], future.result())
+                        outcomes = future.result()
                     except KilledWorker:  # maybe only queued on a worker another task killed
-                        suspects.append(index)
-                    except Exception as exc:  # the task failed outside solve_one
-                        yield self._failed(index, jobs[index], f"{type(exc).__name__}: {exc}")
+                        suspects.extend(indices)
+                        continue
+                    except Exception as exc:  # the task failed outside the solves
+                        outcomes = [f"{type(exc).__name__}: {exc}"] * len(indices)
+                    for index, outcome in zip(indices, outcomes, strict=True):
+                        if isinstance(outcome, str):
+                            yield self._failed(index, jobs[index], outcome)
+                        else:
+                            yield self._finished(index, jobs[index], outcome)
                 for index in sorted(suspects):
                     yield self._alone(client, index, jobs[index])
             finally:
@@ -221,6 +259,11 @@ class DaskExecutor:
                     yield future.result()
             finally:
                 client.cancel(futures)
+
+    def _submit_chunk(self, client: Any, indices: list[int], jobs: Sequence[Job]) -> Any:
+        chunk = [jobs[i] for i in indices]
+        key = f"ikbench-{indices[0]}-{indices[-1]}"
+        return client.submit(_dask_solve_chunk, self.setup, chunk, pure=False, key=key)
 
     def _submit(self, client: Any, index: int, job: Job, suffix: str = "") -> Any:
         return client.submit(
