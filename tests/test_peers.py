@@ -223,3 +223,20 @@ def test_coverage_matrix_counts_the_solves_a_method_can_take() -> None:
         {"method": "tracik", "paper": "0 / 2", "pose": "1 / 1"},
         {"method": "spring_zeta", "paper": "2 / 2", "pose": "–"},
     ]
+
+
+@pytest.mark.parametrize(("robot_name", "frame"), CHAIN_ROBOTS)
+def test_the_toolbox_chain_indexes_its_joints_from_zero(robot_name, frame) -> None:
+    """Its C++ solvers read q[jindex]: a sub-chain (g1's arm) must not keep the whole
+    robot's indices (which made ik_GN read past q's end and crash)."""
+    robot = get_robot(robot_name)
+    ets = rtb_ets(robot, frame)
+    assert [element.jindex for element in ets if element.isjoint] == list(range(ets.n))
+    chain = serial_chain(robot, frame)
+    q = configurations(robot_name, 1)[0]
+    near = chain.library_q(q) + 1e-3  # a small step away: the solver must come back
+    target = ets.fkine(chain.library_q(q)).A
+    solution = ets.ik_LM(target, q0=near, ilimit=50, tol=1e-14, joint_limits=False)
+    assert solution.success
+    reached = ets.fkine(solution.q).A
+    assert np.abs(reached[:3, 3] - target[:3, 3]).max() < 1e-6  # m

@@ -38,6 +38,7 @@ solved with ``joint_limits=False``.
 
 from __future__ import annotations
 
+import copy
 import io
 import re
 import weakref
@@ -87,9 +88,25 @@ def build_ets(chain: SerialChain) -> Any:
     ets = rtb.Robot(elinks, name=name).ets(start=chain.base_link, end=chain.tip_link)
     if ets.n != chain.n:
         raise ValueError(f"the Toolbox found {ets.n} joints to {chain.tip_link!r}, not {chain.n}")
+    ets = _indexed_from_zero(ets)
     if np.all(np.isfinite(chain.lower)) and np.all(np.isfinite(chain.upper)):
         ets.qlim = np.vstack([chain.lower, chain.upper])
     return ets
+
+
+def _indexed_from_zero(ets: Any) -> Any:
+    """The ETS with its joints indexed 0 ... n-1 in chain order.
+
+    A sub-chain of a larger URDF (g1's arm after its waist) keeps the whole robot's joint
+    indices (12 ... 21 of 29); the Toolbox's Python ``fkine`` ignores them, but its C++
+    solvers read ``q[jindex]``, past the end of the chain's q: wrong steps or a crash.
+    """
+    import roboticstoolbox as rtb
+
+    elements = [copy.deepcopy(element) for element in ets]
+    for index, element in enumerate(e for e in elements if e.isjoint):
+        element.jindex = index
+    return rtb.ETS(elements)
 
 
 def rtb_ets(robot: Robot, frame: str) -> Any:
