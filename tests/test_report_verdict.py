@@ -204,3 +204,14 @@ def test_plain_progress_prints_lines_with_an_eta():
     assert lines[0].startswith("solves: 1/4 (25 %)") and "ETA" in lines[0]
     assert lines[-1].startswith("solves: 4/4 (100 %)") and "failed=0" in lines[-1]
     assert not math.isnan(len(lines))
+
+
+def test_a_method_that_takes_part_of_a_family_is_not_ranked_on_its_easier_share():
+    full = _rows({"wide": [i % 3 > 0 for i in range(N)]}, {"wide": [1e-3] * N})
+    partial = _rows({"narrow": [True] * 10}, {"narrow": [1e-4] * 10})
+    table = verdict_table(pd.concat([full, partial], ignore_index=True))
+    row = table.iloc[0]
+    success = row["most successful (95 % CI)"]
+    assert success.startswith("wide: 67 %")  # ranked among the methods that ran every problem
+    assert "narrow 100 %" in success and f"of the 10 it takes (of {N})" in success
+    assert row["fastest among verified solves"].startswith("wide")

@@ -3,7 +3,9 @@ is fastest among verified solves and which has the best priority quality, and th
 claims against this run. Every sentence is generated from the rows; a comparison is stated
 only when a paired test on the same problems supports it (McNemar's exact test for success,
 the Wilcoxon signed-rank test for times and gaps, level 0.05), else the section says that
-the data show no difference."""
+the data show no difference. Methods are ranked against the methods that ran the same
+problems (:func:`split_by_coverage`); those that take only part of a family are named
+apart, with their own n."""
 
 from __future__ import annotations
 
@@ -192,14 +194,46 @@ def _priority(by: dict[str, pd.DataFrame], rows: pd.DataFrame) -> str:
     )
 
 
+def split_by_coverage(
+    by: dict[str, pd.DataFrame],
+) -> tuple[dict[str, pd.DataFrame], dict[str, pd.DataFrame]]:
+    """The methods that ran every problem any method ran (else those that ran the most),
+    and the others: a method that takes only part of a family (one pose, no floating base)
+    competes only on its part, so it is not ranked against the rest on its easier share."""
+    if not by:
+        return {}, {}
+    most = max(len(group) for group in by.values())
+    full = {label: group for label, group in by.items() if len(group) == most}
+    return full, {label: group for label, group in by.items() if len(group) < most}
+
+
+def _partial_best(partial: dict[str, pd.DataFrame], problems: int) -> str:
+    """The most successful of the methods that take part of the family (no comparison:
+    their problem sets differ)."""
+    ranked = []
+    for label, group in partial.items():
+        r = rate(group["verified"])
+        if r.n:
+            ranked.append((-r.value, -r.n, label, r))
+    if not ranked:
+        return ""
+    _, _, label, r = min(ranked)
+    return (
+        f". Of the {len(ranked)} methods that take only part of the family: {label} "
+        f"{_percent(r.value)} [{100 * r.low:.0f}, {100 * r.high:.0f}] of the {r.n} it takes "
+        f"(of {problems})"
+    )
+
+
 def _family_row(family: str, rows: pd.DataFrame, priority: bool = True) -> dict[str, object]:
-    by = _per_method(rows)
+    problems = int(_query_id(rows).nunique())
+    full, partial = split_by_coverage(_per_method(rows))
     return {
         "family": family,
-        "problems": int(_query_id(rows).nunique()),
-        "most successful (95 % CI)": _success(by),
-        "fastest among verified solves": _fastest(by),
-        "best priority quality": _priority(by, rows) if priority else "– (per family)",
+        "problems": problems,
+        "most successful (95 % CI)": _success(full) + _partial_best(partial, problems),
+        "fastest among verified solves": _fastest(full),
+        "best priority quality": _priority(full, rows) if priority else "– (per family)",
     }
 
 
@@ -298,7 +332,8 @@ def _verdict(section: Section, results: pd.DataFrame) -> Section:
                 "Per family and overall: the most successful method (verified rate, 95 % "
                 "Wilson interval, n), the fastest among verified solves (median wall time) and "
                 "the best priority quality (median relative gap of the conflicting level to "
-                "the best known energy), each against the runner-up on the same problems",
+                "the best known energy), each against the runner-up on the same problems, "
+                "among the methods that ran every problem of the family",
             )
         )
     line = paper_verdict(results)

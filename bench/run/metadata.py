@@ -67,14 +67,15 @@ def _git(*args: str) -> str:
 
 def git_commit() -> str:
     """ikbench's own commit when it runs from a source checkout (``+dirty`` with uncommitted
-    changes to tracked files), else ``not a source checkout``: never the commit of the
-    directory it is run from."""
+    changes to tracked files outside ``reports/``, which holds generated output), else
+    ``not a source checkout``: never the commit of the directory it is run from."""
     top = _git("rev-parse", "--show-toplevel")
     own = (SOURCE_ROOT / "ikbench" / "__init__.py").is_file()
     if not top or not own or Path(top).resolve() != SOURCE_ROOT:
         return "not a source checkout"
     commit = _git("rev-parse", "--short", "HEAD") or "unknown"
-    return commit + ("+dirty" if _git("status", "--porcelain", "--untracked-files=no") else "")
+    changed = _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":!reports")
+    return commit + ("+dirty" if changed else "")
 
 
 def machine_description() -> str:
