@@ -3,8 +3,10 @@ limits are kept."""
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
+import pickle
 import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from contextlib import contextmanager
@@ -101,6 +103,20 @@ class Robot:
     extra_frames: tuple[ExtraFrame, ...] = ()
     wrap_joints: tuple[str, ...] = ()
     _frame_ids: dict[str, int] = field(default_factory=dict, repr=False)
+
+    def __reduce__(self) -> tuple:
+        """Pickle once, restore once per process (:func:`_restore_robot`): jobs sent to
+        workers each carry their problem's robot, and without this every job would pay the
+        model's serialisation and, in the worker, a fresh Robot whose per-robot caches (the
+        libraries' chains, compiled templates) start empty."""
+        pickled = self.__dict__.get("_pickled")
+        if pickled is None:
+            state = {k: v for k, v in self.__dict__.items() if k != "_pickled"}
+            payload = pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+            pickled = (hashlib.sha256(payload).hexdigest(), payload)
+            object.__setattr__(self, "_pickled", pickled)
+            _RESTORED.setdefault(pickled[0], self)  # forked workers inherit it restored
+        return (_restore_robot, pickled)
 
     def __post_init__(self) -> None:
         if self.length_unit not in MM_PER_UNIT:
@@ -393,6 +409,21 @@ def _lock(model: pin.Model, locked: Mapping[str, float | None]) -> pin.Model:
             step[jmodel.idx_v] = value
     q = pin.integrate(model, q, step)
     return pin.buildReducedModel(model, [model.getJointId(j) for j in locked], q)
+
+
+_RESTORED: dict[str, Robot] = {}  # this process's robots restored from a pickle, by digest
+
+
+def _restore_robot(digest: str, payload: bytes) -> Robot:
+    """The robot of a pickle: the one already restored in this process from the same bytes,
+    else a new one (robots are immutable, so sharing them is safe)."""
+    robot = _RESTORED.get(digest)
+    if robot is None:
+        robot = object.__new__(Robot)
+        robot.__dict__.update(pickle.loads(payload))
+        object.__setattr__(robot, "_pickled", (digest, payload))
+        _RESTORED[digest] = robot
+    return robot
 
 
 def _add_frame(model: pin.Model, extra: ExtraFrame) -> None:

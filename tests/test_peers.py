@@ -240,3 +240,17 @@ def test_the_toolbox_chain_indexes_its_joints_from_zero(robot_name, frame) -> No
     assert solution.success
     reached = ets.fkine(solution.q).A
     assert np.abs(reached[:3, 3] - target[:3, 3]).max() < 1e-6  # m
+
+
+def test_a_failed_toolbox_solve_returns_the_same_configuration_every_time() -> None:
+    """The Toolbox returns a random draw of its C++ after a failed search; seeded, the row
+    is the same in every run and process."""
+    problems = build_suite("pose", count=12, robots=["panda"])
+    variant = parse_method_spec("rtb_lm")
+    failed = 0
+    for problem in problems:
+        first, second = variant.create().solve(problem), variant.create().solve(problem)
+        if first.status != Status.CONVERGED:
+            failed += 1
+            np.testing.assert_array_equal(first.q, second.q)
+    assert failed  # the sample holds failures, else the test proves nothing

@@ -28,7 +28,9 @@ from the Toolbox's own random configurations (not ikbench's seeded ones, which
 ``--restarts`` and ``--budget-ms`` use). The iteration count is the Toolbox's (updates over
 all searches: its count minus the first search's initial evaluation); no per-iteration
 trace exists. After a failed last search the Toolbox returns the random configuration
-it drew for the next one, which the row then shows.
+it drew for the next one, which the row then shows; its C++ draws with the C library's
+``rand``, which every solve seeds with :data:`RAND_SEED` first (:func:`seed_c_rand`), so
+that failed rows, too, are the same in every run and process.
 
 **Joint limits** (``joint_limits``): the Toolbox iterates without them; at convergence it
 moves revolute joints outside their range by whole turns into it and, if one still is
@@ -39,6 +41,7 @@ solved with ``joint_limits=False``.
 from __future__ import annotations
 
 import copy
+import ctypes
 import io
 import re
 import weakref
@@ -70,6 +73,24 @@ RTB_CAPABILITIES = Capabilities(
     joint_limits="reject",
     own_loop=True,
 )
+
+RAND_SEED = 0  # the C library's rand() before every solve: the Toolbox's draws repeat
+
+
+def _c_library() -> Any:
+    try:
+        return ctypes.CDLL(None)  # the process's C library (Linux, macOS)
+    except OSError:  # pragma: no cover - Windows
+        return ctypes.cdll.msvcrt
+
+
+_LIBC = _c_library()
+
+
+def seed_c_rand(seed: int = RAND_SEED) -> None:
+    """Seed the C library's ``rand`` (the Toolbox's C++ random restarts and returns)."""
+    _LIBC.srand(ctypes.c_uint(seed))
+
 
 _ETS: weakref.WeakKeyDictionary[Robot, dict[str, Any]] = weakref.WeakKeyDictionary()
 
@@ -181,6 +202,7 @@ class RtbMethod(Method):
         chain = serial_chain(robot, pose.frame)
         ilimit = self.params["ilimit"]
         tol = self.params["tol"]
+        seed_c_rand()
         solution = getattr(ets, self.solver)(
             pose.transform_m,
             q0=chain.library_q(problem.q0),
