@@ -50,7 +50,8 @@ import numpy as np
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
 from ikbench.methods.framework.mujoco_model import mujoco_robot
-from ikbench.methods.framework.protocol import Method, MethodParameterError, Parameter
+from ikbench.methods.framework.protocol import Method, MethodParameterError
+from ikbench.methods.framework.weighted_levels import qp_parameters
 from ikbench.problems import Problem, Result, TaskStack
 
 MINK_SOLVERS = ("daqp", "osqp", "proxqp", "quadprog")
@@ -88,33 +89,7 @@ class MinkQp(Method):
     name = "mink"
     description = "mink QP differential IK on a MuJoCo copy of the robot"
     capabilities = Capabilities(priorities="weighted", joint_limits="constraint")
-    parameters = {
-        "priority": Parameter(
-            "weights",
-            "weights: cost ratio between levels; constraint: top level hard",
-            ("weights", "constraint"),
-        ),
-        "level_weight_ratio": Parameter(
-            1e3,
-            "energy weight of level l is ratio^-l (weights mode), dimensionless",
-            minimum=0.0,
-            exclusive_minimum=True,
-        ),
-        "solver": Parameter("daqp", "QP solver used by mink through qpsolvers", MINK_SOLVERS),
-        "lm_damping": Parameter(
-            0.25, "mink's LM damping, unitless; 1/4 gives the V/2 term of Eq. 26", minimum=0.0
-        ),
-        "damping": Parameter(
-            "problem", "mink's global damping, energy/rad^2; 'problem' = delta x lowest weight"
-        ),
-        "limit_gain": Parameter(
-            0.95,
-            "mink.ConfigurationLimit gain in (0, 1]",
-            minimum=0.0,
-            exclusive_minimum=True,
-            maximum=1.0,
-        ),
-    }
+    parameters = qp_parameters("mink", MINK_SOLVERS, "global")
 
     def _checked(self, problem: Problem) -> dict[str, float]:
         """Numeric parameters as floats (ranges are checked when the variant is made)."""

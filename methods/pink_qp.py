@@ -36,7 +36,8 @@ from pink.tasks import FrameTask
 
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
-from ikbench.methods.framework.protocol import Method, MethodParameterError, Parameter
+from ikbench.methods.framework.protocol import Method, MethodParameterError
+from ikbench.methods.framework.weighted_levels import qp_parameters
 from ikbench.problems import Problem, Result, Robot, TaskStack
 
 PINK_SOLVERS = ("daqp", "osqp", "proxqp", "quadprog")
@@ -83,33 +84,7 @@ class PinkQp(Method):
     name = "pink"
     description = "pink QP differential IK on the same Pinocchio model"
     capabilities = Capabilities(priorities="weighted", joint_limits="constraint")
-    parameters = {
-        "priority": Parameter(
-            "weights",
-            "weights: cost ratio between levels; constraint: top level hard",
-            ("weights", "constraint"),
-        ),
-        "level_weight_ratio": Parameter(
-            1e3,
-            "energy weight of level l is ratio^-l (weights mode), dimensionless",
-            minimum=0.0,
-            exclusive_minimum=True,
-        ),
-        "solver": Parameter("daqp", "QP solver used by pink through qpsolvers", PINK_SOLVERS),
-        "lm_damping": Parameter(
-            0.25, "pink's LM damping, unitless; 1/4 gives the V/2 term of Eq. 26", minimum=0.0
-        ),
-        "damping": Parameter(
-            "problem", "pink's Tikhonov damping, energy/rad^2; 'problem' = delta x lowest weight"
-        ),
-        "limit_gain": Parameter(
-            0.95,
-            "pink ConfigurationLimit gain in (0, 1]",
-            minimum=0.0,
-            exclusive_minimum=True,
-            maximum=1.0,
-        ),
-    }
+    parameters = qp_parameters("pink", PINK_SOLVERS, "Tikhonov")
 
     def _damping(self, problem: Problem) -> float:
         value = self.params["damping"]

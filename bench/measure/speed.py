@@ -16,6 +16,7 @@ import pandas as pd
 
 from ikbench.bench.run.floor import floor_time_per_iteration
 from ikbench.bench.run.job import Job
+from ikbench.bench.run.plan import PEER_METHODS
 from ikbench.bench.run.solve import solve_one
 from ikbench.methods import MethodVariant, UnknownMethodError, get_method_class, parse_method_spec
 from ikbench.methods.framework.capabilities import capabilities_of
@@ -118,12 +119,7 @@ COMPILED_SPECS = ("spring_zeta", "spring", "multiplier", "dls_nullspace")
 # The peers beside spring_zeta on TRAC-IK's protocol (issue 11): one pose, Panda and UR5.
 PEER_SPECS: tuple[str, ...] = (
     SPRING_ZETA_SPEC,
-    "rtb_lm",
-    "rtb_lm:method=sugihara",
-    "rtb_lm:method=wampler",
-    "rtb_nr",
-    "rtb_gn",
-    "tracik",
+    *(spec for spec in PEER_METHODS if spec != "pink"),
     PINK_SPEC,
 )
 PEER_SUITE, PEER_ROBOTS, PEER_COUNT = "pose", ("panda", "ur5"), 10

@@ -273,7 +273,7 @@ def hard_groups(results: pd.DataFrame) -> pd.DataFrame:
 def paper_verdict(results: pd.DataFrame) -> str:
     """One line on the paper's claims: Table 2's averages, the proposed method against the
     multiplier at every published α, and the singular test."""
-    paper = results[results["family"] == PAPER_FAMILY]
+    paper = _applicable(results[results["family"] == PAPER_FAMILY])
     if paper.empty:
         return ""
     table = table2(results)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ikbench.methods.framework.protocol import Parameter
 from ikbench.problems import TaskStack
 
 
@@ -43,3 +44,37 @@ class WeightedLevels:
             A *= w[:, None]
             np.take(stack.e, rows, out=b)
             b *= w
+
+
+def qp_parameters(library: str, solvers: tuple[str, ...], damping: str) -> dict[str, Parameter]:
+    """The parameters of a QP differential-IK library driven with levels as weights (mink,
+    pink): ``library`` names it in the descriptions, ``solvers`` are its qpsolvers
+    choices, ``damping`` says what its damping is (e.g. "global", "Tikhonov")."""
+    return {
+        "priority": Parameter(
+            "weights",
+            "weights: cost ratio between levels; constraint: top level hard",
+            ("weights", "constraint"),
+        ),
+        "level_weight_ratio": Parameter(
+            1e3,
+            "energy weight of level l is ratio^-l (weights mode), dimensionless",
+            minimum=0.0,
+            exclusive_minimum=True,
+        ),
+        "solver": Parameter("daqp", f"QP solver used by {library} through qpsolvers", solvers),
+        "lm_damping": Parameter(
+            0.25, f"{library}'s LM damping, unitless; 1/4 gives the V/2 term of Eq. 26", minimum=0.0
+        ),
+        "damping": Parameter(
+            "problem",
+            f"{library}'s {damping} damping, energy/rad^2; 'problem' = delta x lowest weight",
+        ),
+        "limit_gain": Parameter(
+            0.95,
+            f"{library} ConfigurationLimit gain in (0, 1]",
+            minimum=0.0,
+            exclusive_minimum=True,
+            maximum=1.0,
+        ),
+    }
