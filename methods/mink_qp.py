@@ -51,7 +51,7 @@ from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
 from ikbench.methods.framework.mujoco_model import mujoco_robot
 from ikbench.methods.framework.protocol import Method, MethodParameterError
-from ikbench.methods.framework.weighted_levels import qp_parameters
+from ikbench.methods.framework.weighted_levels import qp_parameters, split_tasks
 from ikbench.problems import Problem, Result, TaskStack
 
 MINK_SOLVERS = ("daqp", "osqp", "proxqp", "quadprog")
@@ -113,11 +113,9 @@ class MinkQp(Method):
         mj = mujoco_robot(problem.robot)
         configuration = mink.Configuration(mj.model, mj.to_mujoco(problem.q0))
         tasks = frame_tasks(problem, values["level_weight_ratio"], values["lm_damping"])
-        pairs = list(zip(tasks, problem.targets, strict=True))
-        position_only = [(task, target) for task, target in pairs if target.rotation is None]
-        hard = self.params["priority"] == "constraint"
-        constraints = [task for task, target in pairs if hard and target.level == 0]
-        objective = [task for task in tasks if task not in constraints]
+        position_only, constraints, objective = split_tasks(
+            tasks, problem, hard_top_level=self.params["priority"] == "constraint"
+        )
         limits: list[Any] = []
         if problem.robot.has_limits:
             limits = [mink.ConfigurationLimit(mj.model, gain=values["limit_gain"])]

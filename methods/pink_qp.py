@@ -37,7 +37,7 @@ from pink.tasks import FrameTask
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
 from ikbench.methods.framework.protocol import Method, MethodParameterError
-from ikbench.methods.framework.weighted_levels import qp_parameters
+from ikbench.methods.framework.weighted_levels import qp_parameters, split_tasks
 from ikbench.problems import Problem, Result, Robot, TaskStack
 
 PINK_SOLVERS = ("daqp", "osqp", "proxqp", "quadprog")
@@ -107,11 +107,9 @@ class PinkQp(Method):
         tasks = frame_tasks(
             problem, float(self.params["level_weight_ratio"]), float(self.params["lm_damping"])
         )
-        pairs = list(zip(tasks, problem.targets, strict=True))
-        position_only = [(task, target) for task, target in pairs if target.rotation is None]
-        hard = self.params["priority"] == "constraint"
-        constraints = [task for task, target in pairs if hard and target.level == 0]
-        objective = [task for task in tasks if task not in constraints]
+        position_only, constraints, objective = split_tasks(
+            tasks, problem, hard_top_level=self.params["priority"] == "constraint"
+        )
         limits: list[Any] = []
         if problem.robot.has_limits:
             limits = [ConfigurationLimit(model, config_limit_gain=float(self.params["limit_gain"]))]

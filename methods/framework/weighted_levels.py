@@ -7,14 +7,20 @@ spring is 0 (e.g. K2m = 0) carry no weight and are left out.
 
 Units: a weighted row ``sqrt(k) J`` is in sqrt(energy) per rad, a weighted error
 ``sqrt(k) e`` in sqrt(energy), where energy = spring constant x squared length unit.
+
+The QP libraries (``mink``, ``pink``) take the levels as weights too: their parameters
+(:func:`qp_parameters`) and the roles of their frame tasks (:func:`split_tasks`) are here.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
 import numpy as np
 
 from ikbench.methods.framework.protocol import Parameter
-from ikbench.problems import TaskStack
+from ikbench.problems import Problem, Target, TaskStack
 
 
 class WeightedLevels:
@@ -78,3 +84,29 @@ def qp_parameters(library: str, solvers: tuple[str, ...], damping: str) -> dict[
             maximum=1.0,
         ),
     }
+
+
+class SplitTasks(NamedTuple):
+    """A QP library's frame tasks, one per target, sorted by role.
+
+    Attributes:
+        position_only: (task, target) pairs whose target has no rotation: each step sets the
+            task's rotation to the frame's current one, so only its position pulls.
+        constraints: The top level's tasks when it is hard (``priority="constraint"``).
+        objective: Every other task, in the weighted cost.
+    """
+
+    position_only: list[tuple[Any, Target]]
+    constraints: list[Any]
+    objective: list[Any]
+
+
+def split_tasks(tasks: Sequence[Any], problem: Problem, hard_top_level: bool) -> SplitTasks:
+    """Sort the frame tasks of ``problem``'s targets (same order) by role (:class:`SplitTasks`)."""
+    pairs = list(zip(tasks, problem.targets, strict=True))
+    constraints = [task for task, target in pairs if hard_top_level and target.level == 0]
+    return SplitTasks(
+        position_only=[(task, target) for task, target in pairs if target.rotation is None],
+        constraints=constraints,
+        objective=[task for task in tasks if task not in constraints],
+    )
