@@ -532,7 +532,12 @@ def best_known(
     scipy = reference_for(problem, settings, use_cache=use_cache).level_energy
     energies = _Energies(problem)
     robot = problem.robot
-    pool = _distinct([(label, robot.coordinates(np.asarray(q))) for label, q in finals])
+    lower, upper = _bounds(problem)
+    # a verified final may sit up to the evaluator's LIMIT_TOLERANCE outside a limit (e.g.
+    # TRAC-IK's float32 bounds); the bounded solvers take starts inside their bounds only
+    pool = _distinct(
+        [(label, np.clip(robot.coordinates(np.asarray(q)), lower, upper)) for label, q in finals]
+    )
     polished = len(pool)
     optimum: list[float] = []
     source: list[str] = []

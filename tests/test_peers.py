@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
@@ -16,7 +18,7 @@ from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import solve_once
 from ikbench.methods import parse_method_spec
 from ikbench.methods.framework.capabilities import capabilities_of
-from ikbench.methods.framework.rtb_model import rtb_ets
+from ikbench.methods.framework.rtb_model import kinematic_urdf, rtb_ets
 from ikbench.methods.framework.serial_chain import serial_chain
 from ikbench.methods.framework.single_pose import norm_tolerances, single_pose_refusal
 from ikbench.methods.pink_qp import pink_model
@@ -24,6 +26,7 @@ from ikbench.methods.tracik import tracik_solver
 from ikbench.problems import (
     ROBOTS,
     Problem,
+    Robot,
     Status,
     StoppingRule,
     build_suite,
@@ -32,6 +35,7 @@ from ikbench.problems import (
     paper_problems,
 )
 from ikbench.problems.generation import random_configuration
+from ikbench.problems.robot_data import example_robot_urdf
 
 FK_TOL = 1e-9  # m and rad
 SINGLE_POSE_METHODS = ("rtb_lm", "rtb_nr", "rtb_gn", "tracik")
@@ -254,3 +258,33 @@ def test_a_failed_toolbox_solve_returns_the_same_configuration_every_time() -> N
             failed += 1
             np.testing.assert_array_equal(first.q, second.q)
     assert failed  # the sample holds failures, else the test proves nothing
+
+
+TALOS_ARM = "talos_data/robots/talos_left_arm.urdf"  # not shipped: its URDF has transmissions
+
+
+def test_the_libraries_get_only_the_links_and_joints_of_a_urdf() -> None:
+    text = Path(example_robot_urdf(TALOS_ARM)).read_text()
+    source, kept = ElementTree.fromstring(text), ElementTree.fromstring(kinematic_urdf(text))
+    assert source.findall("transmission") and not kept.findall("transmission")
+    assert [j.get("name") for j in kept.findall("joint")] == [
+        j.get("name") for j in source.findall("joint")
+    ]
+    assert [link.get("name") for link in kept.findall("link")] == [
+        link.get("name") for link in source.findall("link")
+    ]
+    assert not kept.findall("link/visual") and not kept.findall("link/collision")
+
+
+def test_a_urdf_with_transmissions_gets_a_toolbox_chain_that_agrees_with_pinocchio() -> None:
+    """The Toolbox's parser refused Talos' transmissions: every row of it was an error."""
+    frame = "arm_left_7_link"
+    robot = Robot.from_urdf(example_robot_urdf(TALOS_ARM), frames=[frame])
+    chain, ets = serial_chain(robot, frame), rtb_ets(robot, frame)
+    data = robot.model.createData()
+    for q in [random_configuration(robot, np.random.default_rng(seed)) for seed in range(3)]:
+        pin.framesForwardKinematics(robot.model, data, q)
+        expected = data.oMf[robot.frame_id(frame)]
+        got = np.asarray(ets.fkine(chain.library_q(q)).A)
+        np.testing.assert_allclose(got[:3, 3], expected.translation, atol=FK_TOL, rtol=0)
+        np.testing.assert_allclose(got[:3, :3], expected.rotation, atol=FK_TOL, rtol=0)

@@ -172,3 +172,35 @@ def test_a_run_fills_the_best_known_reference_and_flags_negative_gaps(tmp_path, 
     rows = read_results(bare / "results.csv")
     assert rows["energy_ref_l1"].isna().all() and (rows["energy_ref_l0"] == 0).all()
     assert (rows["energy_ref_source_l1"] == "").all()
+
+
+def test_best_known_takes_a_final_a_hair_outside_the_limits(tmp_path, monkeypatch):
+    """The evaluator accepts up to LIMIT_TOLERANCE outside a limit (TRAC-IK's float32
+    bounds gave 5e-12 on the Z1); SciPy's bounded solvers refused such a start."""
+    monkeypatch.setenv("IKBENCH_CACHE", str(tmp_path))
+    problem = next(p for p in generate("conflict", 10, seed=0) if p.robot.name == "panda")
+    final = np.array(problem.robot.upper_limits, dtype=float)
+    final[0] += 1e-9
+    assert evaluate(problem, final).limit_violation == pytest.approx(1e-9)
+    best = reference_module.best_known(problem, [("edge", final)], CHEAP)
+    assert best.polished == 1 and best.level_energy[1] is not None
+
+
+def test_a_failed_reference_keeps_the_rows_names_the_cause_and_fails_the_run(tmp_path, monkeypatch):
+    from ikbench.bench.cli import main
+    from ikbench.bench.results import read_results
+    from ikbench.bench.run import references
+
+    def broken(problem, finals):
+        raise ValueError("solver exploded")
+
+    monkeypatch.setenv("IKBENCH_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(references, "best_known", broken)
+    out = tmp_path / "run"
+    args = ["run", "--suite", "conflict", "--robot", "paper9", "--count", "1", "--quiet"]
+    assert main([*args, "--method", "spring_zeta", "--out", str(out)]) == 1
+    rows = read_results(out / "results.csv")
+    assert len(rows) == 1 and rows["energy_ref_l1"].isna().all()
+    assert rows["energy_ref_source_l1"].iloc[0] == "failed: ValueError: solver exploded"
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["reference_failures"] == ["conflict/paper9/000: ValueError: solver exploded"]

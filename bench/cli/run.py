@@ -158,15 +158,17 @@ def jobs_of(args: argparse.Namespace) -> list[Job]:
 
 def fill_references(
     args: argparse.Namespace, solves: list[Solve], executor: Executor, execution: dict
-) -> None:
+) -> bool:
     """The best known optima into the rows (unless ``--no-reference``), on the run's
     workers; its wall time and share go into ``execution`` (run.json) and are printed.
+    Returns whether every reference was computed (a failed one leaves its problem's
+    references NaN, says why in ``energy_ref_source_l{L}`` and is printed).
 
     Raises:
         SystemExit: 130 after Ctrl-C; the solves are kept in the store for ``--resume``.
     """
     if args.no_reference:
-        return
+        return True
     try:
         done = complete_references(solves, executor, quiet=args.quiet)
     except KeyboardInterrupt:
@@ -185,6 +187,9 @@ def fill_references(
             f"part cached under {cache_dir()})",
             file=sys.stderr,
         )
+    for failure in done.failed:
+        print(f"ikbench: the reference of {failure} failed; its gaps are NaN", file=sys.stderr)
+    return not done.failed
 
 
 def attempts(args: argparse.Namespace) -> Attempts:
@@ -294,7 +299,8 @@ def write_outputs(
 
 
 def main(args: argparse.Namespace) -> int:
-    """Exit status 0, 1 when the report failed (results.csv is kept), 2 on bad input."""
+    """Exit status 0, 1 when the report or a reference failed (results.csv is kept), 2 on
+    bad input."""
     options = batch_options(args)
     if options.retry_errors and not options.resume:
         raise IkBenchError("--retry-errors needs --resume DIR")
@@ -308,8 +314,9 @@ def main(args: argparse.Namespace) -> int:
     )
     jobs = jobs_of(args)
     solves, execution = run_batch(jobs, options, executor)
-    fill_references(args, solves, executor, execution)
+    references_complete = fill_references(args, solves, executor, execution)
     if "timing_warning" in execution:
         print(f"ikbench: warning: {execution['timing_warning']}", file=sys.stderr)
     suites = list(dict.fromkeys(job.suite for job in jobs))
-    return 0 if write_outputs(args, solves, suites, execution) else 1
+    reported = write_outputs(args, solves, suites, execution)
+    return 0 if reported and references_complete else 1

@@ -51,6 +51,7 @@ class ReferencePass:
     polished: int
     wall_time_s: float
     negative_gaps: int
+    failed: tuple[str, ...] = ()  # "problem id: message" of the references that raised
 
     def metadata(self, run_wall_s: float) -> dict[str, Any]:
         """run.json entries, with the pass's share of the run's wall time."""
@@ -61,6 +62,7 @@ class ReferencePass:
             "reference_wall_s": round(self.wall_time_s, 3),
             "reference_negative_gaps": self.negative_gaps,
             "reference_share_of_wall": round(self.wall_time_s / total, 4) if total > 0 else 0.0,
+            "reference_failures": list(self.failed),
         }
 
 
@@ -85,9 +87,18 @@ def reference_tasks(solves: Sequence[Solve]) -> list[ReferenceTask]:
     return [ReferenceTask(key, problems[key], tuple(finals[key])) for key in problems]
 
 
+FAILED_PREFIX = "failed: "  # energy_ref_source_l{L} of a problem whose reference raised
+
+
 def solve_task(task: ReferenceTask) -> BestKnown:
-    """The best known optima of one task's problem (run on a worker)."""
-    return best_known(task.problem, task.finals)
+    """The best known optima of one task's problem (run on a worker). If the reference
+    solver raises, every level's optimum is unknown and its source says why: the solves
+    are kept, and the run reports the failure."""
+    try:
+        return best_known(task.problem, task.finals)
+    except Exception as exc:
+        n = task.problem.n_levels
+        return BestKnown((None,) * n, (f"{FAILED_PREFIX}{type(exc).__name__}: {exc}",) * n, 0)
 
 
 def apply_best_known(row: dict[str, Any], problem: Problem, best: BestKnown) -> bool:
@@ -116,11 +127,15 @@ def complete_references(
     for solve in solves:
         by_problem.setdefault(problem_key(solve), []).append(solve)
     polished = negative = 0
+    failed: list[str] = []
     results: Iterator[BestKnown] = executor.map(solve_task, tasks)
     with progress_bar(len(tasks), quiet=quiet, description="references") as bar:
         for task, best in zip(tasks, results, strict=True):
             for solve in by_problem[task.key]:
                 negative += apply_best_known(solve.row, task.problem, best)
             polished += best.polished
+            if best.source and best.source[0].startswith(FAILED_PREFIX):
+                failed.append(f"{task.problem.id}: {best.source[0][len(FAILED_PREFIX) :]}")
             bar.update()
-    return ReferencePass(len(tasks), polished, time.perf_counter() - start, negative)
+    elapsed = time.perf_counter() - start
+    return ReferencePass(len(tasks), polished, elapsed, negative, tuple(failed))

@@ -43,9 +43,9 @@ from __future__ import annotations
 import copy
 import ctypes
 import io
-import re
 import weakref
 from typing import Any, ClassVar
+from xml.etree import ElementTree
 
 import numpy as np
 
@@ -62,7 +62,7 @@ from ikbench.problems import Problem, Result, Robot, Status
 OWN_LOOP_NOTE = "own compiled loop: iterations are the library's, no per-iteration trace"
 POSITION_MASK = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
 FULL_MASK = np.ones(6)
-_GEOMETRY = re.compile(r"<(visual|collision)\b.*?</\1>", re.DOTALL)
+KINEMATIC_ELEMENTS = ("link", "joint")  # what the libraries' URDF parsers need of a robot
 
 RTB_CAPABILITIES = Capabilities(
     max_frames=1,
@@ -96,8 +96,17 @@ _ETS: weakref.WeakKeyDictionary[Robot, dict[str, Any]] = weakref.WeakKeyDictiona
 
 
 def kinematic_urdf(text: str) -> str:
-    """A URDF text without its visual and collision elements (no mesh to resolve)."""
-    return _GEOMETRY.sub("", text)
+    """A URDF text with only its links and joints, without their visual and collision
+    elements: no mesh to resolve, and nothing the libraries' own parsers may refuse (the
+    Toolbox's rejects a ``<transmission>`` naming a joint it does not know, e.g. Talos')."""
+    root = ElementTree.fromstring(text)
+    for child in list(root):
+        if child.tag not in KINEMATIC_ELEMENTS:
+            root.remove(child)
+        elif child.tag == "link":
+            for geometry in child.findall("visual") + child.findall("collision"):
+                child.remove(geometry)
+    return ElementTree.tostring(root, encoding="unicode")
 
 
 def build_ets(chain: SerialChain) -> Any:
