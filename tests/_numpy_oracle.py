@@ -188,6 +188,7 @@ def iterate(
     stack: OracleStack | None = None,
     clamp_to_limits: bool = True,
     info: dict[str, Any] | None = None,
+    record_iterates: bool = False,
 ) -> Result:
     """Run the common iteration loop under the problem's stopping rule.
 
@@ -200,9 +201,11 @@ def iterate(
     has them: :class:`LimitPolicy` (clamp and zero the column, or wrap).
 
     Returns:
-        A :class:`Result` whose ``iterations`` is the number of updates applied.
+        A :class:`Result` whose ``iterations`` is the number of updates applied; with
+        ``record_iterates``, ``info["iterates"]`` holds q_0 ... q_K (rad), shape (K + 1, nq).
     """
     stack = stack or OracleStack(problem)
+    iterates: list[np.ndarray] = []
     robot = problem.robot
     max_iter = problem.max_iter
     q = np.array(problem.q0, dtype=float)
@@ -214,6 +217,8 @@ def iterate(
     # A non-finite q after an update shows up as a non-finite energy at the next evaluation,
     # which every update is followed by, so q itself is not checked.
     for k in range(max_iter + 1):
+        if record_iterates:
+            iterates.append(q.copy())
         stack.update(q)
         energy = stack.level_energy()
         trace[k] = energy
@@ -233,12 +238,15 @@ def iterate(
             q = pin.integrate(model, q, step(q, stack, energy, k))
         if limits is not None:
             limits.apply(q)
+    info = info if info is not None else {}
+    if record_iterates:
+        info["iterates"] = np.array(iterates)
     return Result(
         q=q,
         status=status,
         iterations=k,
         level_energy_trace=trace[: k + 1].copy(),
-        info=info if info is not None else {},
+        info=info,
     )
 
 
@@ -486,7 +494,7 @@ def project_out(P: np.ndarray, X: np.ndarray) -> None:
     P[np.ix_(live, live)] -= v.T @ v
 
 
-def dls_solve(problem: Problem, params: dict) -> Result:
+def dls_solve(problem: Problem, params: dict, record_iterates: bool = False) -> Result:
     NUMERIC_PARAMETERS = ("damping_factor", "threshold", "gain", "max_step")
     values = {k: float(params[k]) for k in NUMERIC_PARAMETERS}
     rule, chiaverini = params["damping_rule"], params["variant"] == "chiaverini"
@@ -520,17 +528,19 @@ def dls_solve(problem: Problem, params: dict) -> Result:
                 project_out(projector, projected)
         return cap_step(gain * delta_q, max_step)
 
-    return iterate(problem, step, stack=stack, info={"damping": lambda_max_sq})
+    info = {"damping": lambda_max_sq}
+    return iterate(problem, step, stack=stack, info=info, record_iterates=record_iterates)
 
 
-def oracle_solve(spec: str, problem: Problem) -> Result:
+def oracle_solve(spec: str, problem: Problem, *, record_iterates: bool = False) -> Result:
     """Solve ``problem`` with the NumPy formulation of method ``spec`` (e.g. ``spring_zeta``,
-    ``multiplier:alpha=0.5``), as the method did before it was compiled."""
+    ``multiplier:alpha=0.5``), as the method did before it was compiled; with
+    ``record_iterates``, ``info["iterates"]`` holds every q_k (rad)."""
     variant = parse_method_spec(spec)
     params = variant.create().params
     name = variant.name
     if name == "dls_nullspace":
-        return dls_solve(problem, params)
+        return dls_solve(problem, params, record_iterates)
     stack = OracleStack(problem)
     delta = float(problem.damping if params["delta"] in (None, "problem") else params["delta"])
     if name == "spring":
@@ -540,14 +550,14 @@ def oracle_solve(spec: str, problem: Problem) -> Result:
         def step(q: np.ndarray, stack: OracleStack, level_energy: np.ndarray, k: int) -> Any:
             return damped_step(stack.J, spring_column, stack.e, sum(level_energy.tolist()))
 
-        return iterate(problem, step, stack=stack)
+        return iterate(problem, step, stack=stack, record_iterates=record_iterates)
     if name == "spring_zeta":
         zeta_step = ZetaStep(problem, stack, params, delta)
-        result = iterate(problem, zeta_step, stack=stack)
+        result = iterate(problem, zeta_step, stack=stack, record_iterates=record_iterates)
         result.info["final_zeta"] = zeta_step.zeta
         result.info["zeta_trace"] = np.array(zeta_step.zeta_trace)
         return result
     if name == "multiplier":
         step = MultiplierStep(problem, stack, float(params["alpha"]), delta)
-        return iterate(problem, step, stack=stack)
+        return iterate(problem, step, stack=stack, record_iterates=record_iterates)
     raise ValueError(f"no oracle for {spec!r}")

@@ -1,21 +1,34 @@
-"""The compiled methods give the iterates of their readable NumPy formulation (issue 15).
+"""The compiled methods give the iterates of their readable NumPy formulation.
 
 The oracle (``tests/_numpy_oracle.py``) is the code the methods ran before compilation:
 Pinocchio's frame calls and ``pin.log3`` for e and J, LAPACK for the damped step, SciPy
-for the null-space projections. The compiled kernels compute the same quantities with
-other summation orders, so they agree to rounding; along a whole solve:
+for the null-space projections. The compiled kernels compute the same quantities in other
+summation orders, and BLAS/LAPACK round differently on different CPUs (Intel and AMD pick
+other kernels), so the two agree to rounding, and the tests are built so that rounding
+alone can never decide their verdict:
 
-* the spring methods (``spring``, ``spring_zeta``) on every problem, and the others wherever
-  their iterates are stable: max |dq| <= 1e-10, the same iteration count and status, the
-  same level energies in the trace;
-* where they are not (a solve that amplifies a 1e-16 change: a symmetric saddle left by
-  rounding, a joint hitting a limit by a hair, a multiplier oscillating for hundreds of
-  iterations, a null-space projector of a nearly singular level), no other summation order
-  can reproduce the oracle's q; there the compiled path must stay within 100 x the oracle's
-  own sensitivity (the largest move of its final q when its e and J are rounded
-  differently, q0 moves by 1e-13 rad, or, for ``dls_nullspace``, its projectors' SVDs take
-  the columns in reverse order), and such cases are listed in the test output and must not
-  include the spring methods.
+* **Whole solves.** Compiled and oracle run the same problem from q0. Where their final
+  configurations agree within 1e-10 rad, iteration count, status and the level-energy trace
+  must agree too. Where they do not, the problem must be shown *chaotic for the oracle
+  itself*: under rounding-level changes (e and J from the compiled stack instead of
+  Pinocchio's frame calls; q0 moved by 1e-13 rad along three fixed directions; for
+  ``dls_nullspace`` the projectors' SVDs of the columns in reverse order) the oracle's own
+  final q moves by more than 1e-12 rad (a hundredth of the comparison's tolerance), the
+  worst of these perturbations counting. Such a solve amplifies a 1e-16 change (a symmetric
+  saddle left by rounding, a joint hitting a limit by a hair, a multiplier oscillating for
+  hundreds of iterations, a null-space projector of a nearly singular level), so no other
+  summation order can reproduce the oracle's q and it leaves the exact comparison, listed
+  with its figures in the test output. A compiled solve that differs where the oracle
+  reproduces itself fails. The spring methods must have no such case, and every method
+  must compare exactly on at least three quarters of the problems.
+* **Short solves from every kind of state (the strict test of the kernels).** Along the
+  oracle's iterates of every problem, chaotic ones included, both paths run
+  ``SHORT_HORIZON`` updates from the same q_k. Over so few updates nothing is amplified
+  exponentially, so this holds on any CPU: the finals agree within 1e-11 rad with the same
+  iterations and status, or, at a state where the update itself is ill-conditioned (a level
+  within ~1e-8 of rank loss, where a 1e-16 change of a singular vector moves the step), the
+  difference stays within 100 x the oracle's own worst sensitivity at that state. A wrong
+  kernel (a sign, an index, a missing term) moves the step by its own size and fails.
 
 The oracle's projector update leaves out X's exactly-zero columns (clamped joints), as the
 compiled QR/Jacobi path does exactly: with them, LAPACK's ~1e-17 in a clamped joint's row of
@@ -39,7 +52,11 @@ from ikbench.problems import FAMILIES, TaskStack, example_robot_urdf, paper_prob
 from ikbench.problems.generation import frame_poses, random_configuration
 from ikbench.problems.robot import ExtraFrame
 
-TOLERANCE = 1e-10
+TOLERANCE = 1e-10  # rad, whole solves
+SHORT_TOLERANCE = 1e-11  # rad, short solves
+SHORT_HORIZON = 3  # updates of a short solve
+N_STATES = 8  # states per problem the short solves start from
+PERTURBATION_DIRECTIONS = (np.cos, np.sin, lambda i: (-1.0) ** i)
 SPECS = (
     "spring",
     "spring_zeta",
@@ -79,20 +96,20 @@ def problems() -> list[Problem]:
 
 
 def oracle_sensitivity(spec: str, problem: Problem, oracle_q: np.ndarray) -> float:
-    """How far the oracle's own final q moves under rounding-level changes: the rounding of
-    e and J (the compiled TaskStack in place of Pinocchio's frame calls), q0 moved by
-    1e-13 rad along a fixed direction, or (``dls_nullspace``) the rounding of its projectors
-    (their SVDs of the columns in reverse order)."""
+    """The largest move of the oracle's own final q (rad) under rounding-level changes: e and
+    J from the compiled stack, q0 moved by 1e-13 rad along each of three fixed directions,
+    and (``dls_nullspace``) the projectors' SVDs of the columns in reverse order."""
     original = _numpy_oracle.OracleStack
     _numpy_oracle.OracleStack = TaskStack
     try:
-        restacked = oracle_solve(spec, problem).q
+        finals = [oracle_solve(spec, problem).q]
     finally:
         _numpy_oracle.OracleStack = original
     robot = problem.robot
-    x0 = robot.coordinates(problem.q0) + 1e-13 * np.cos(np.arange(robot.nv))
-    moved = oracle_solve(spec, dataclasses.replace(problem, q0=robot.configuration(x0))).q
-    finals = [restacked, moved]
+    x0 = robot.coordinates(problem.q0)
+    for direction in PERTURBATION_DIRECTIONS:
+        moved = robot.configuration(x0 + 1e-13 * direction(np.arange(robot.nv)))
+        finals.append(oracle_solve(spec, dataclasses.replace(problem, q0=moved)).q)
     if spec.startswith("dls_nullspace"):
         _numpy_oracle.PROJECTOR_COLUMN_ORDER = -1
         try:
@@ -102,14 +119,24 @@ def oracle_sensitivity(spec: str, problem: Problem, oracle_q: np.ndarray) -> flo
     return float(max(np.abs(q - oracle_q).max() for q in finals))
 
 
+def max_difference(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.abs(a - b).max())
+
+
+def sampled_states(iterates: np.ndarray) -> np.ndarray:
+    """Indices of ``N_STATES`` iterates spread over a solve, its first and last included."""
+    return np.unique(np.linspace(0, len(iterates) - 1, N_STATES).round().astype(int))
+
+
 @pytest.mark.parametrize("spec", SPECS)
-def test_compiled_iterates_equal_the_numpy_oracle(spec, problems, capsys):
+def test_compiled_solves_equal_the_oracle_where_it_reproduces_itself(spec, problems, capsys):
     assert OracleStack is not TaskStack
-    sensitive = []
+    chaotic = []
+    method = parse_method_spec(spec).create()
     for problem in problems:
-        compiled = parse_method_spec(spec).create().solve(problem)
+        compiled = method.solve(problem)
         oracle = oracle_solve(spec, problem)
-        difference = float(np.abs(compiled.q - oracle.q).max())
+        difference = max_difference(compiled.q, oracle.q)
         if difference <= TOLERANCE:
             assert (compiled.iterations, compiled.status) == (oracle.iterations, oracle.status), (
                 problem.id
@@ -119,14 +146,48 @@ def test_compiled_iterates_equal_the_numpy_oracle(spec, problems, capsys):
             )
             continue
         own = oracle_sensitivity(spec, problem, oracle.q)
-        assert difference <= 100 * own, (problem.id, difference, own)
-        sensitive.append(f"{problem.id} (|dq| {difference:.1e}, oracle's own {own:.1e})")
+        assert own > TOLERANCE / 100, (
+            f"{problem.id}: the compiled final q differs from the oracle's by {difference:.1e} "
+            f"rad while the oracle reproduces itself to {own:.1e} under rounding changes"
+        )
+        chaotic.append(f"{problem.id} (|dq| {difference:.1e}, oracle's own {own:.1e})")
     if spec.startswith("spring"):
-        assert not sensitive, sensitive
+        assert not chaotic, chaotic
+    assert len(chaotic) <= len(problems) // 4, chaotic
     with capsys.disabled():
         print(
-            f"\n{spec}: {len(problems) - len(sensitive)} of {len(problems)} within 1e-10; "
-            f"sensitive: {sensitive}"
+            f"\n{spec}: {len(problems) - len(chaotic)} of {len(problems)} within 1e-10; "
+            f"chaotic for the oracle itself, left out: {chaotic}"
+        )
+
+
+@pytest.mark.parametrize("spec", SPECS)
+def test_compiled_short_solves_equal_the_oracle_from_every_state(spec, problems, capsys):
+    ill_conditioned = []
+    compared = 0
+    method = parse_method_spec(spec).create()
+    for problem in problems:
+        iterates = oracle_solve(spec, problem, record_iterates=True).info["iterates"]
+        for k in sampled_states(iterates):
+            short = dataclasses.replace(problem, q0=iterates[k], max_iter=SHORT_HORIZON)
+            compiled, oracle = method.solve(short), oracle_solve(spec, short)
+            compared += 1
+            difference = max_difference(compiled.q, oracle.q)
+            where = f"{problem.id} from q_{k}"
+            if difference <= SHORT_TOLERANCE:
+                assert (compiled.iterations, compiled.status) == (
+                    oracle.iterations,
+                    oracle.status,
+                ), where
+                continue
+            own = oracle_sensitivity(spec, short, oracle.q)
+            assert difference <= 100 * own, (where, difference, own)
+            ill_conditioned.append(f"{where} (|dq| {difference:.1e}, oracle's own {own:.1e})")
+    assert len(ill_conditioned) <= compared // 10, ill_conditioned
+    with capsys.disabled():
+        print(
+            f"\n{spec}: {compared - len(ill_conditioned)} of {compared} short solves within "
+            f"{SHORT_TOLERANCE:.0e}; ill-conditioned states: {ill_conditioned}"
         )
 
 
