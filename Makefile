@@ -23,7 +23,8 @@ test: $(STAMP)  ## lint, format check and the test suite (benchmarks run once ea
 	$(BIN)/ruff format --check .
 	$(BIN)/python -m pytest
 
-reference: $(STAMP)  ## refresh the committed reference report: CSV, summary, HTML, run.json
+reference: $(STAMP)  ## refresh the shipped reference data, then the committed reference report
+	$(BIN)/ikbench reference-data --workers $(WORKERS)
 	$(BIN)/ikbench run --workers $(WORKERS) --out reports/reference
 
 benchmark: $(STAMP)  ## pytest-benchmark timing runs

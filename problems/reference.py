@@ -27,7 +27,9 @@ Energies and gradients use :class:`problems.kinematics.TaskStack` (the single de
 e(q)); the orientation rows of the gradient use the exact derivative of the angle-axis
 error, ``d log3(R_d R^T)/dq = -Jlog3(R_d R^T) J_omega``.
 
-References are cached as JSON under ``$IKBENCH_CACHE/references``, by default the user's
+The references of the default suites' problems ship with the package as a data file
+(:mod:`ikbench.problems.reference_data`, rebuilt by ``make reference``), read first; the
+others are cached as JSON under ``$IKBENCH_CACHE/references``, by default the user's
 cache directory (``platformdirs``: ``$XDG_CACHE_HOME/ikbench`` or ``~/.cache/ikbench`` on
 Linux), whatever the working directory; one file per content hash and solver settings.
 """
@@ -51,6 +53,7 @@ from scipy.optimize import least_squares, minimize
 from ikbench.problems.generation import sampling_bounds
 from ikbench.problems.kinematics import TaskStack
 from ikbench.problems.problem import Problem
+from ikbench.problems.reference_data import shipped_entry
 
 ALGORITHM_VERSION = 2  # 2: higher levels at 0 held by residual equalities
 CACHE_ENV = "IKBENCH_CACHE"
@@ -405,7 +408,25 @@ def _read_cache(path: Path, n_levels: int) -> Reference | None:
 
 def _write_cache(path: Path, problem: Problem, reference: Reference) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    record = {
+    record = reference_entry(problem, reference)
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(record, indent=1))
+    tmp.replace(path)  # atomic: concurrent runs never read half a file
+
+
+def _shipped(problem: Problem, settings: ReferenceSettings) -> Reference | None:
+    entry = shipped_entry(problem.content_hash(), settings.tag, problem.n_levels)
+    if entry is None:
+        return None
+    energy = tuple(None if v is None else float(v) for v in entry["level_energy"])
+    return Reference(
+        energy, np.array(entry["q_rad"], dtype=float), entry["wall_time_s"], settings.tag
+    )
+
+
+def reference_entry(problem: Problem, reference: Reference) -> dict:
+    """The JSON record of a problem's reference (the cache's and the shipped data's)."""
+    return {
         "problem_id": problem.id,
         "content_hash": problem.content_hash(),
         "settings": reference.settings_tag,
@@ -413,16 +434,21 @@ def _write_cache(path: Path, problem: Problem, reference: Reference) -> None:
         "q_rad": reference.q.tolist(),
         "wall_time_s": reference.wall_time_s,
     }
-    tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(record, indent=1))
-    tmp.replace(path)  # atomic: concurrent runs never read half a file
 
 
 def reference_for(
-    problem: Problem, settings: ReferenceSettings | None = None, *, use_cache: bool = True
+    problem: Problem,
+    settings: ReferenceSettings | None = None,
+    *,
+    use_cache: bool = True,
+    use_shipped: bool = True,
 ) -> Reference:
-    """The reference of ``problem``, from the on-disk cache when present."""
+    """The reference of ``problem``: from the shipped data of the default suites
+    (:mod:`ikbench.problems.reference_data`), else from the on-disk cache, else solved (and
+    cached)."""
     settings = settings or ReferenceSettings()
+    if use_shipped and (shipped := _shipped(problem, settings)) is not None:
+        return shipped
     path = _cache_path(problem, settings)
     if use_cache and (cached := _read_cache(path, problem.n_levels)) is not None:
         return cached

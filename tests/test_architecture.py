@@ -51,6 +51,7 @@ def test_the_wheel_holds_one_ikbench_package_and_the_build_warns_of_nothing(whee
         for source in folder.rglob("*.py"):
             assert f"{prefix}/{source.relative_to(folder).as_posix()}" in names, source
     assert "ikbench/bench/report/report.html.j2" in names
+    assert "ikbench/problems/reference_data.json.gz" in names
     entry_points = zipfile.ZipFile(path).read(f"ikbench-{version}.dist-info/entry_points.txt")
     assert b"ikbench = ikbench.bench.cli:main" in entry_points
     assert "Warning" not in log and "absent from the `packages`" not in log, log

@@ -12,6 +12,7 @@ from ikbench.bench.cli import (
     from_benchmark,
     listing,
     overhead,
+    reference_data,
     report,
     run,
     speed,
@@ -19,7 +20,17 @@ from ikbench.bench.cli import (
 from ikbench.bench.cli.options import load_cli_plugins
 from ikbench.problems.exceptions import IkBenchError
 
-COMMANDS = (run, listing, speed, from_benchmark, overhead, report, compare, export)
+COMMANDS = (
+    run,
+    listing,
+    speed,
+    from_benchmark,
+    overhead,
+    report,
+    compare,
+    export,
+    reference_data,
+)
 
 
 def parser() -> argparse.ArgumentParser:

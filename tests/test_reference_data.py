@@ -1,0 +1,91 @@
+"""The shipped reference data: complete for the default suites, used before solving, and
+in agreement with a fresh solve of the reference."""
+
+from __future__ import annotations
+
+import dataclasses
+import gzip
+import json
+
+import pytest
+
+from ikbench.bench.cli.reference_data import default_problems_needing_reference
+from ikbench.problems import reference as reference_module
+from ikbench.problems.reference import ReferenceSettings, level_slack, reference_for
+from ikbench.problems.reference_data import (
+    DATA_PATH,
+    ReferenceDataError,
+    shipped_entry,
+    shipped_hashes,
+    write_reference_data,
+)
+
+
+@pytest.fixture(scope="module")
+def default_problems():
+    return default_problems_needing_reference()
+
+
+def test_every_default_problem_needing_a_reference_is_shipped(default_problems):
+    tag, hashes = shipped_hashes()
+    assert tag == ReferenceSettings().tag, "the data are from another reference algorithm"
+    missing = [p.id for p in default_problems if p.content_hash() not in hashes]
+    assert not missing, f"run `make reference` (ikbench reference-data): missing {missing[:5]}"
+    assert len(default_problems) > 100
+
+
+def test_a_shipped_reference_is_read_without_solving(default_problems, monkeypatch):
+    def no_solve(*args, **kwargs):
+        raise AssertionError("solved although the reference is shipped")
+
+    monkeypatch.setattr(reference_module, "solve_reference", no_solve)
+    problem = default_problems[0]
+    entry = shipped_entry(problem.content_hash(), ReferenceSettings().tag, problem.n_levels)
+    assert reference_for(problem, use_cache=False).level_energy == tuple(entry["level_energy"])
+    with pytest.raises(AssertionError, match="solved although"):
+        reference_for(problem, ReferenceSettings(n_starts=2), use_cache=False)
+    changed = dataclasses.replace(problem, max_iter=problem.max_iter + 1)
+    with pytest.raises(AssertionError, match="solved although"):
+        reference_for(changed, use_cache=False)
+
+
+def _sample(problems, families=("conflict", "unreachable", "multilevel")):
+    """The first problem of each family on the cheapest robots, spread over robots."""
+    robots = iter(("paper9-planar", "panda", "ur5"))
+    picked = []
+    for family in families:
+        robot = next(robots)
+        picked.append(next(p for p in problems if p.family == family and p.robot.name == robot))
+    return picked
+
+
+def test_a_fresh_solve_agrees_with_the_shipped_references(default_problems):
+    for problem in _sample(default_problems):
+        shipped = reference_for(problem, use_cache=False)
+        fresh = reference_for(problem, use_cache=False, use_shipped=False)
+        for level, (a, b) in enumerate(zip(shipped.level_energy, fresh.level_energy, strict=True)):
+            assert (a is None) == (b is None), (problem.id, level)
+            if a is not None:
+                tolerance = 2 * level_slack(problem, level, a) + 1e-6 * abs(a)
+                assert abs(a - b) <= tolerance, (problem.id, level, a, b)
+
+
+def test_a_data_file_of_another_format_is_refused_with_its_path(tmp_path):
+    path = tmp_path / "data.json.gz"
+    path.write_bytes(gzip.compress(json.dumps({"format": 99}).encode()))
+    with pytest.raises(ReferenceDataError, match="format 99"):
+        shipped_entry("0" * 16, "v2-s6-i300", 1, path)
+    path.write_bytes(b"not gzip")
+    with pytest.raises(ReferenceDataError, match=str(path)):
+        shipped_entry("0" * 16, "v2-s6-i300", 1, path)
+
+
+def test_the_data_file_is_written_deterministically(tmp_path):
+    entry = {"problem_id": "p", "level_energy": [1.0, None], "q_rad": [0.0], "wall_time_s": 1}
+    first = write_reference_data({"b": entry, "a": entry}, "v2-s6-i300", "cpu", tmp_path / "1")
+    second = write_reference_data({"a": entry, "b": entry}, "v2-s6-i300", "cpu", tmp_path / "2")
+    assert first.read_bytes() == second.read_bytes()
+    assert shipped_entry("a", "v2-s6-i300", 2, first) == entry
+    assert shipped_entry("a", "v2-s6-i300", 3, first) is None  # another level count
+    assert shipped_entry("a", "v1-s6-i300", 2, first) is None  # another algorithm
+    assert DATA_PATH.name.endswith(".json.gz")
