@@ -11,6 +11,13 @@ bool, lists as tuples, vectors as numpy arrays and each ``param_<name>`` cell as
 it had (number, bool or text). Every consumer of a results file (the report, the console
 tables, ``ikbench report``) reads it through this function.
 
+Provenance: a row's ``env_id`` names the environment that produced it, the first 12 hex
+digits of the SHA-256 of its sorted ``name=version`` list (:func:`environment_id`); the
+list itself, ``{name: version}``, travels with the row in memory and in ``results.jsonl``
+under :data:`ENVIRONMENT` and goes to ``run.json`` (``environments``), not into the CSV.
+An older file's ``versions`` column (the ``name=version;...`` text of every row) is still
+read, and gets the ``env_id`` of its text (:func:`legacy_environments`).
+
 Per-iteration energy traces (``trace_energy_l{L}``, thousands of numbers per cell) are not
 in results.csv but in ``traces.csv.gz`` beside it, one row per traced solve keyed by
 :data:`TRACE_KEY`; :func:`read_results` joins them back when the file is there.
@@ -18,6 +25,7 @@ in results.csv but in ``traces.csv.gz`` beside it, one row per traced solve keye
 
 from __future__ import annotations
 
+import hashlib
 import io
 import re
 from collections.abc import Iterable, Mapping
@@ -32,7 +40,7 @@ PARAM_PREFIX = "param_"
 # any other column are numbers where every one parses as a number, else text.
 _KINDS = (
     ("text", "problem_id|problem_hash|suite|family|robot|length_unit|method|method_label|"
-     r"status|method_status|message|versions|t\d+_frame|energy_ref_source_l\d+"),
+     r"status|method_status|message|versions|env_id|t\d+_frame|energy_ref_source_l\d+"),
     ("int", r"dof|n_levels|n_targets|seed|max_iter|iterations|restarts|max_restarts|"
      r"timing_runs|t\d+_level"),
     ("bool", "verified|meets_ikbench_tol|meets_tracik_tol|negative_gap"),
@@ -70,13 +78,68 @@ _COLUMN_GROUPS = (
     "t{n}_frame t{n}_target_mm t{n}_level t{n}_pos_err_mm t{n}_rot_err_deg",
     "q0_rad q_final_rad posture_parents posture_q0_mm posture_final_mm",
     "trace_energy_l{n}",
-    "versions",
+    "env_id versions",
 )
 _ORDER = [
     (group, member, re.compile(name.replace("{n}", r"(?P<n>\d+)").replace("{name}", r"(?P<p>\w+)")))
     for group, names in enumerate(_COLUMN_GROUPS)
     for member, name in enumerate(names.split())
 ]
+
+
+ENV_COLUMN = "env_id"
+ENVIRONMENT = "environment"  # a row's {name: version}: in memory and results.jsonl only
+LEGACY_VERSIONS = "versions"  # the ``name=version;...`` column of older files
+
+
+def environment_id(environment: Mapping[str, str]) -> str:
+    """The short id of an environment ``{name: version}``: 12 hex digits of the SHA-256 of
+    its ``name=version`` items, sorted and joined by ``;``."""
+    text = ";".join(sorted(f"{name}={version}" for name, version in environment.items()))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def parse_versions(text: Any) -> dict[str, str]:
+    """``{name: version}`` of a ``name=version;...`` text (an older ``versions`` cell)."""
+    pairs = (item.split("=", 1) for item in str(text or "").split(";") if "=" in item)
+    return {name.strip(): version.strip() for name, version in pairs}
+
+
+def row_environments(rows: Iterable[Mapping[str, Any]]) -> dict[str, dict[str, str]]:
+    """Every environment of ``rows`` by id, in first-seen order: each row's
+    :data:`ENVIRONMENT` mapping, or the text of an older row's ``versions`` cell."""
+    found: dict[str, dict[str, str]] = {}
+    for row in rows:
+        environment = _row_environment(row)
+        if environment:
+            found.setdefault(environment_id(environment), environment)
+    return found
+
+
+def _row_environment(row: Mapping[str, Any]) -> dict[str, str]:
+    environment = row.get(ENVIRONMENT)
+    if isinstance(environment, Mapping):
+        return {str(k): str(v) for k, v in environment.items()}
+    return parse_versions(row.get(LEGACY_VERSIONS))
+
+
+def legacy_environments(results: pd.DataFrame) -> dict[str, dict[str, str]]:
+    """The environments of a frame read from an older file, by the ``env_id`` its
+    ``versions`` texts get (none for a file with ``env_id`` cells of its own)."""
+    if LEGACY_VERSIONS not in results:
+        return {}
+    return row_environments({LEGACY_VERSIONS: text} for text in results[LEGACY_VERSIONS])
+
+
+def _file_row(row: Mapping[str, Any]) -> dict[str, Any]:
+    """A row as the CSV holds it: its environment as ``env_id`` alone."""
+    row = dict(row)
+    environment = _row_environment(row)
+    row.pop(ENVIRONMENT, None)
+    if environment and ENV_COLUMN not in row:
+        row[ENV_COLUMN] = environment_id(environment)
+        row.pop(LEGACY_VERSIONS, None)
+    return row
 
 
 def format_vector(values: Iterable[float], digits: int = 12) -> str:
@@ -131,7 +194,7 @@ def _kind(name: str) -> str | None:
 def _write_csv(
     rows: Iterable[Mapping[str, Any]], target: Path | io.StringIO, compression: Any = None
 ) -> None:
-    frame = pd.DataFrame([dict(row) for row in rows])
+    frame = pd.DataFrame([_file_row(row) for row in rows])
     for name in frame.columns:  # integers stay integers where some rows lack the column
         values = frame[name]
         if _kind(name) == "int" and values.dtype.kind == "f" and (values.dropna() % 1 == 0).all():
@@ -226,6 +289,10 @@ def read_results(path: Path | str | io.StringIO) -> pd.DataFrame:
         return pd.DataFrame()
     if isinstance(path, str | Path):
         frame = _with_traces(frame, Path(path).parent / TRACES_NAME)
+    if LEGACY_VERSIONS in frame and ENV_COLUMN not in frame:
+        frame[ENV_COLUMN] = [
+            environment_id(parse_versions(text)) if text else "" for text in frame[LEGACY_VERSIONS]
+        ]
     return pd.DataFrame({name: _typed(name, frame[name]) for name in frame.columns})
 
 

@@ -35,6 +35,9 @@ per-level damping this baseline needs cannot be set.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 import qpsolvers
 from scipy.linalg import null_space
@@ -43,7 +46,7 @@ from scipy.sparse import csc_matrix
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
 from ikbench.methods.framework.protocol import Method, Parameter
-from ikbench.methods.framework.weighted_levels import WeightedLevels
+from ikbench.methods.framework.weighted_levels import WeightedLevels, qp_distributions
 from ikbench.problems import Problem, Result, TaskStack
 from ikbench.problems.exceptions import IkBenchError
 
@@ -143,6 +146,11 @@ class Hqp(Method):
             0.0, "bound on each joint step inside the QP, rad; 0 = none", minimum=0.0
         ),
     }
+
+    @classmethod
+    def distributions_for(cls, params: Mapping[str, Any]) -> tuple[str, ...]:
+        """qpsolvers and the selected QP solver's distribution."""
+        return qp_distributions(params["solver"])
 
     def solve(self, problem: Problem) -> Result:
         stack = TaskStack(problem)

@@ -42,6 +42,7 @@ none otherwise (e.g. ``paper9``). QP solver: ``solver`` through qpsolvers.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import mink
@@ -51,7 +52,11 @@ from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
 from ikbench.methods.framework.mujoco_model import mujoco_robot
 from ikbench.methods.framework.protocol import Method, MethodParameterError
-from ikbench.methods.framework.weighted_levels import qp_parameters, split_tasks
+from ikbench.methods.framework.weighted_levels import (
+    qp_distributions,
+    qp_parameters,
+    split_tasks,
+)
 from ikbench.problems import Problem, Result, TaskStack
 
 MINK_SOLVERS = ("daqp", "osqp", "proxqp", "quadprog")
@@ -90,6 +95,12 @@ class MinkQp(Method):
     description = "mink QP differential IK on a MuJoCo copy of the robot"
     capabilities = Capabilities(priorities="weighted", joint_limits="constraint")
     parameters = qp_parameters("mink", MINK_SOLVERS, "global")
+    distributions = ("mink", "mujoco")
+
+    @classmethod
+    def distributions_for(cls, params: Mapping[str, Any]) -> tuple[str, ...]:
+        """mink, MuJoCo, qpsolvers and the selected QP solver's distribution."""
+        return (*cls.distributions, *qp_distributions(params["solver"]))
 
     def _checked(self, problem: Problem) -> dict[str, float]:
         """Numeric parameters as floats (ranges are checked when the variant is made)."""

@@ -26,6 +26,7 @@ limit (dt = 1 is not a time step). The copy is made once per Robot object in
 from __future__ import annotations
 
 import weakref
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -37,7 +38,11 @@ from pink.tasks import FrameTask
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
 from ikbench.methods.framework.protocol import Method, MethodParameterError
-from ikbench.methods.framework.weighted_levels import qp_parameters, split_tasks
+from ikbench.methods.framework.weighted_levels import (
+    qp_distributions,
+    qp_parameters,
+    split_tasks,
+)
 from ikbench.problems import Problem, Result, Robot, TaskStack
 
 PINK_SOLVERS = ("daqp", "osqp", "proxqp", "quadprog")
@@ -85,6 +90,12 @@ class PinkQp(Method):
     description = "pink QP differential IK on the same Pinocchio model"
     capabilities = Capabilities(priorities="weighted", joint_limits="constraint")
     parameters = qp_parameters("pink", PINK_SOLVERS, "Tikhonov")
+    distributions = ("pin-pink",)
+
+    @classmethod
+    def distributions_for(cls, params: Mapping[str, Any]) -> tuple[str, ...]:
+        """pink, qpsolvers and the selected QP solver's distribution."""
+        return (*cls.distributions, *qp_distributions(params["solver"]))
 
     def _damping(self, problem: Problem) -> float:
         value = self.params["damping"]

@@ -123,6 +123,7 @@ class TracIk(Method):
         joint_limits="constraint",
         own_loop=True,
     )
+    distributions = ("pytracik",)
     parameters = {
         "timeout_ms": Parameter(
             5.0,

@@ -8,6 +8,7 @@ discover it through its ``ikbench.methods`` entry point, list it and run it.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -90,6 +91,8 @@ def test_installed_example_is_discovered_listed_and_run(installed_target, tmp_pa
     assert len(tests) == len(paper_tests())
     assert (tests["status"] == "converged").all() and tests["verified"].all()
     assert set(frame["param_level_weight"]) == {0.0001} and set(frame["param_step_scale"]) == {0.9}
+    versions = json.loads((out / "run.json").read_text())["versions"]
+    assert versions["ikbench-jacobian-transpose"] == "0.1.0"  # ships the module: no declaration
 
 
 def _installed_here() -> bool:

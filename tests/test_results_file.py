@@ -36,12 +36,12 @@ def test_the_reader_gives_back_typed_values(tmp_path):
 
 
 def test_columns_are_grouped_identity_method_outcome_levels_targets_provenance():
-    columns = ["versions", "t1_level", "energy_l1", "t0_frame", "param_b", "status", "extra",
-               "energy_l0", "pos_err_mm_l0", "problem_id", "param_a", "method",
+    columns = ["versions", "env_id", "t1_level", "energy_l1", "t0_frame", "param_b", "status",
+               "extra", "energy_l0", "pos_err_mm_l0", "problem_id", "param_a", "method",
                "trace_energy_l0"]  # fmt: skip
     assert ordered_columns(columns) == [
         "problem_id", "method", "param_a", "param_b", "status", "energy_l0", "pos_err_mm_l0",
-        "energy_l1", "t0_frame", "t1_level", "trace_energy_l0", "versions", "extra",
+        "energy_l1", "t0_frame", "t1_level", "trace_energy_l0", "env_id", "versions", "extra",
     ]  # fmt: skip
 
 

@@ -19,15 +19,18 @@ from pathlib import Path
 import pandas as pd
 
 from ikbench.bench.cli.options import add_plugin_argument, add_selection_arguments
+from ikbench.bench.report.applicable import not_applicable_note
 from ikbench.bench.report.page import rebuild_report
+from ikbench.bench.report.paper_sections import paper_family
 from ikbench.bench.report.paper_tables import (
     alpha_sweep,
     format_iteration_frame,
     format_table2,
     methods_on_paper_tests,
+    singular_table,
     table2,
 )
-from ikbench.bench.results import read_results, write_results
+from ikbench.bench.results import read_results, row_environments, write_results
 from ikbench.bench.run.batch import BatchOptions, run_batch
 from ikbench.bench.run.executors import Executor, make_executor
 from ikbench.bench.run.job import Attempts, Job
@@ -224,7 +227,8 @@ def batch_options(args: argparse.Namespace) -> BatchOptions:
 
 
 def print_paper_tables(results: pd.DataFrame) -> None:
-    """Table 2 side by side with the paper, the alpha sweep, and the singular test."""
+    """Table 2 side by side with the paper, the alpha sweep, and the singular test, from the
+    applicable rows; then the methods whose paper rows were ``not_applicable``."""
     print("\nTable 2: iterations to convergence (paper vs ours; n/c = not converged in the cap)")
     print(format_table2(table2(results)))
     methods = methods_on_paper_tests(results)
@@ -237,14 +241,14 @@ def print_paper_tables(results: pd.DataFrame) -> None:
     if not sweep.empty:
         print("\nMultiplier method, iterations vs alpha (n/c = not converged within the cap)")
         print(format_iteration_frame(sweep).to_string())
-    singular = results[results["problem_id"] == "paper/singular"]
+    singular = singular_table(results)
     if not singular.empty:
         print("\nSingular test (Eq. 42-43): final V1 vs the true minimum V1* (mm^2)")
-        shown = singular[["method_label", "iterations", "energy_l0", "energy_ref_l0"]].copy()
-        shown["V1/V1*"] = shown["energy_l0"] / shown["energy_ref_l0"]
-        shown = shown.rename(columns={"energy_l0": "V1", "energy_ref_l0": "V1*"})
         formats = {"V1": "{:.1f}".format, "V1*": "{:.1f}".format, "V1/V1*": "{:.4f}".format}
-        print(shown.to_string(index=False, formatters=formats))
+        print(singular.to_string(index=False, formatters=formats))
+    note = not_applicable_note(paper_family(results))
+    if note:
+        print(f"\n{note}")
 
 
 def write_run_report(args: argparse.Namespace) -> bool:
@@ -288,8 +292,10 @@ def write_outputs(
 ) -> bool:
     """results.csv, run.json, the terminal tables, then summary.csv and report.html;
     whether every step succeeded."""
-    path = write_results([s.row for s in solves], args.out)
-    meta = run_metadata(suites=suites, seed=args.seed, count=args.count, **execution)
+    rows = [s.row for s in solves]
+    path = write_results(rows, args.out)
+    environments = row_environments(rows)
+    meta = run_metadata(environments, suites=suites, seed=args.seed, count=args.count, **execution)
     write_metadata(args.out, meta)
     if not args.quiet:
         print(f"wrote {path} ({len(solves)} solves)")

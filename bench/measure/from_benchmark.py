@@ -20,8 +20,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from ikbench.bench.results import write_results
-from ikbench.bench.run.metadata import write_metadata
+from ikbench.bench.results import row_environments, write_results
+from ikbench.bench.run.metadata import provenance, write_metadata
 from ikbench.problems.exceptions import IkBenchError
 
 
@@ -86,6 +86,7 @@ def convert(path: Path, out_dir: Path, kinds: tuple[str, ...] = ("solve",)) -> P
         "pytest_benchmark_version": data.get("version", ""),
         "wall_time": "median of the timed rounds",
         "suites": sorted({str(row.get("suite", "")) for row in rows}),
+        **provenance(row_environments(rows)),
     }
     write_metadata(out_dir, metadata)
     return csv_path

@@ -20,7 +20,7 @@ from ikbench.bench.run.plan import PEER_METHODS
 from ikbench.bench.run.solve import solve_one
 from ikbench.methods import MethodVariant, UnknownMethodError, get_method_class, parse_method_spec
 from ikbench.methods.framework.capabilities import capabilities_of
-from ikbench.problems import ROBOTS, SUITES, Problem, build_suite, paper_problems
+from ikbench.problems import ROBOTS, SUITES, Problem, Status, build_suite, paper_problems
 
 SPEED_PROBLEM_ID = "paper/singular"  # runs the full 1000 iterations: setup is amortized
 # The Panda problem: the first of the unreachable family on the Panda (seed 6), which runs
@@ -170,15 +170,19 @@ def solve_time_ratios(
 def peer_speed_table(
     variants: Sequence[MethodVariant], problems: Sequence[Problem], repeat: int = 3
 ) -> str:
-    """One line per variant on the same problems: verified successes, median solve time
-    (best of ``repeat`` per problem, harness timer), median iterations, median time per
-    iteration (solve time / iterations, where a method reports iterations) and the median
-    solve time relative to the first variant's."""
+    """One line per variant on the same problems: verified successes of the problems it can
+    take, median solve time (best of ``repeat`` per problem, harness timer), median
+    iterations, median time per iteration (solve time / iterations, where a method reports
+    iterations), the median solve time relative to the first variant's, and the problems it
+    cannot take (``not_applicable``: no solve, left out of the other columns)."""
     records = []
     for variant in variants:
-        best, iterations, verified = [], [], 0
+        best, iterations, verified, refused = [], [], 0, 0
         for problem in problems:
             rows = [solve_one(Job(problem, variant)).row for _ in range(repeat)]
+            if rows[0]["status"] == Status.NOT_APPLICABLE:
+                refused += 1
+                continue
             fastest = min(rows, key=lambda r: r["wall_time_s"])
             best.append(fastest["wall_time_s"])
             iterations.append(fastest["iterations"])
@@ -187,10 +191,11 @@ def peer_speed_table(
         records.append(
             {
                 "method": variant.label,
-                "verified": f"{verified}/{len(problems)}",
-                "solve_median_ms": float(np.median(best)) * 1e3,
-                "iterations_median": float(np.median(iterations)),
+                "verified": f"{verified}/{len(problems) - refused}",
+                "solve_median_ms": float(np.median(best)) * 1e3 if best else np.nan,
+                "iterations_median": float(np.median(iterations)) if iterations else np.nan,
                 "per_iter_us": float(np.median(per_iter)) * 1e6 if per_iter else np.nan,
+                "not_applicable": refused,
             }
         )
     frame = pd.DataFrame(records)

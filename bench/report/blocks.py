@@ -11,6 +11,7 @@ from typing import Literal
 import pandas as pd
 from markupsafe import Markup
 
+from ikbench.bench.report.applicable import applicable, not_applicable_note
 from ikbench.bench.report.plots import to_svg
 
 NO_DATA = "No data in this run"
@@ -59,16 +60,35 @@ class SectionSpec:
         fill: ``fill(section, results) -> section`` adds the blocks from the typed results
             (:func:`ikbench.bench.results.read_results`), or marks the section empty.
         intro: One or two sentences under the title.
+        families: The families the section shows (empty: every family); the note on the
+            ``not_applicable`` rows left out names only theirs.
+        all_rows: Whether ``fill`` gets the ``not_applicable`` rows too (a section that
+            counts them); otherwise it gets :func:`applicable` rows only.
     """
 
     key: str
     title: str
     fill: Callable[[Section, pd.DataFrame], Section]
     intro: str = ""
+    families: tuple[str, ...] = ()
+    all_rows: bool = False
 
     def build(self, results: pd.DataFrame) -> Section:
-        """The filled section."""
-        return self.fill(Section(self.key, self.title, self.intro), results)
+        """The filled section; unless ``all_rows``, from the applicable rows, with a note
+        naming the ``not_applicable`` rows of its families when it shows any data."""
+        section = Section(self.key, self.title, self.intro)
+        if self.all_rows:
+            return self.fill(section, results)
+        section = self.fill(section, applicable(results))
+        note = not_applicable_note(self._scope(results))
+        if note and any(block.kind != "nodata" for block in section.blocks):
+            section.blocks.append(note_block(note[0].upper() + note[1:] + "."))
+        return section
+
+    def _scope(self, results: pd.DataFrame) -> pd.DataFrame:
+        if not self.families or "family" not in results:
+            return results
+        return results[results["family"].isin(self.families)]
 
 
 def figure_block(fig, caption: str, heading: str = "") -> Block:

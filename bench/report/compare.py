@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ikbench.bench.report.applicable import applicable
 from ikbench.bench.report.blocks import Section, note_block, table_block
 from ikbench.bench.report.stats import ALPHA, mcnemar_p, rate, wilcoxon_p
 from ikbench.bench.results import read_results
@@ -28,7 +29,7 @@ IMPROVEMENT = "improvement"
 
 
 def _keyed(rows: pd.DataFrame) -> pd.DataFrame:
-    rows = rows[rows["status"] != "not_applicable"]
+    rows = applicable(rows)
     key = rows["problem_id"].astype(str) + "|" + rows["problem_hash"].astype(str)
     return rows.assign(problem_key=key).drop_duplicates([*GROUP, "problem_key"])
 

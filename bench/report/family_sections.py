@@ -107,7 +107,10 @@ def _summary(section: Section, results: pd.DataFrame) -> Section:
                 heading="Coverage",
             )
         )
-    for family, rows in _by_family(summary):
+    ran = summary[summary["solves"] > 0]  # groups of not_applicable rows only: in the coverage
+    if ran.empty:
+        return section.nodata("every row of the CSV is not_applicable (no solve was made)")
+    for family, rows in _by_family(ran):
         heading = f"Family: {family}"
         section.blocks.append(
             table_block(
@@ -279,7 +282,9 @@ SUMMARY = SectionSpec(
     "Per-family summary",
     _summary,
     "Success = verified by the common evaluator. Iterations and times are over all solves, "
-    "failures included at their measured values.",
+    "failures included at their measured values; not_applicable rows (no solve) are only "
+    "counted.",
+    all_rows=True,
 )
 PROFILES = SectionSpec(
     "profiles",
@@ -302,4 +307,5 @@ GAP = SectionSpec(
     "On conflict problems the levels cannot all be met; a prioritized solver should meet "
     "level 0 and then bring level 1 (the paper's V2) down to its constrained optimum V2*. "
     "Gap = V2 − V2* from the CSV; verified solves only.",
+    families=(CONFLICT_FAMILY,),
 )

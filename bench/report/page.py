@@ -20,7 +20,13 @@ from ikbench.bench.report import (
 )
 from ikbench.bench.report.blocks import Section, SectionSpec, note_block, table_block
 from ikbench.bench.report.summary import write_summary
-from ikbench.bench.results import read_results
+from ikbench.bench.results import (
+    ENV_COLUMN,
+    environment_id,
+    legacy_environments,
+    parse_versions,
+    read_results,
+)
 
 TEMPLATE = "report.html.j2"
 REPORT_TITLE = "ikbench: prioritized inverse kinematics benchmark"
@@ -68,12 +74,89 @@ def _csv_facts(results: pd.DataFrame, source: str) -> dict[str, str]:
     }
 
 
+EVERY_METHOD = "every method"
+PROVENANCE_KEYS = ("versions", "environments")
+
+
+def known_environments(
+    results: pd.DataFrame, metadata: dict[str, Any] | None
+) -> dict[str, dict[str, str]]:
+    """``{env_id: {name: version}}`` from run.json's ``environments``, an older run.json's
+    ``versions`` text, and an older CSV's ``versions`` column."""
+    known = legacy_environments(results)
+    recorded = (metadata or {}).get("environments")
+    if isinstance(recorded, dict):
+        known |= {str(k): dict(v) for k, v in recorded.items() if isinstance(v, dict)}
+    older = (metadata or {}).get("versions")
+    if isinstance(older, str) and parse_versions(older):
+        known.setdefault(environment_id(parse_versions(older)), parse_versions(older))
+    return known
+
+
+def _methods_by_environment(results: pd.DataFrame) -> dict[str, list[str]]:
+    """The methods of the rows of each ``env_id``, in first-seen order."""
+    if ENV_COLUMN not in results or "method" not in results:
+        return {}
+    envs, methods = results[ENV_COLUMN].astype(str), results["method"].astype(str)
+    pairs = dict.fromkeys(zip(envs, methods, strict=True))
+    found: dict[str, list[str]] = {}
+    for env, method in pairs:
+        found.setdefault(env, []).append(method)
+    return found
+
+
+def _methods_text(methods: list[str], every: list[str]) -> str:
+    unique = list(dict.fromkeys(methods))
+    if every and set(unique) == set(every):
+        return EVERY_METHOD
+    return ", ".join(unique) or "–"
+
+
 def _versions(results: pd.DataFrame, metadata: dict[str, Any] | None) -> pd.DataFrame:
-    text = (metadata or {}).get("versions")
-    if not text and "versions" in results:
-        text = next((v for v in results["versions"] if v), "")
-    pairs = [item.split("=", 1) for item in str(text or "").split(";") if "=" in item]
-    return pd.DataFrame(pairs, columns=["library", "version"])
+    """One line per library and version: the methods whose rows it produced."""
+    users = _methods_by_environment(results)
+    every = list(dict.fromkeys(m for methods in users.values() for m in methods))
+    cells: dict[tuple[str, str], list[str]] = {}
+    for env, versions in known_environments(results, metadata).items():
+        for library, version in versions.items():
+            cells.setdefault((library, version), []).extend(users.get(env, []))
+    lines = [
+        (library, version, _methods_text(cells[(library, version)], every) if users else "–")
+        for library, version in sorted(cells)
+    ]
+    return pd.DataFrame(lines, columns=["library", "version", "rows of"])
+
+
+def _environment_table(results: pd.DataFrame, metadata: dict[str, Any] | None) -> pd.DataFrame:
+    """One line per ``env_id`` of the rows: its methods, rows and libraries."""
+    if ENV_COLUMN not in results:
+        return pd.DataFrame()
+    known = known_environments(results, metadata)
+    counts = results[ENV_COLUMN].astype(str).value_counts(sort=False)
+    users = _methods_by_environment(results)
+    lines = [
+        (env, ", ".join(users.get(env, [])), int(count), len(known[env]) if env in known else "?")
+        for env, count in counts.items()
+    ]
+    return pd.DataFrame(lines, columns=["env_id", "methods", "rows", "libraries"])
+
+
+def _provenance_blocks(results: pd.DataFrame, metadata: dict[str, Any] | None) -> list:
+    blocks = []
+    versions = _versions(results, metadata)
+    if not versions.empty:
+        caption = "Library versions that produced the numbers, and the methods whose rows each"
+        blocks.append(table_block(versions, caption + " produced"))
+    environments = _environment_table(results, metadata)
+    if not environments.empty:
+        unknown = (environments["libraries"] == "?").any()
+        caption = (
+            "Environments: the env_id cells of the rows, the methods and rows of each and how "
+            "many libraries it names"
+            + ("; '?' = not in run.json (not found or older), versions unknown" if unknown else "")
+        )
+        blocks.append(table_block(environments, caption))
+    return blocks
 
 
 def metadata_section(
@@ -90,15 +173,13 @@ def metadata_section(
         )
         facts: dict[str, Any] = {}
     else:
-        facts = {k: v for k, v in metadata.items() if k != "versions"}
+        facts = {k: v for k, v in metadata.items() if k not in PROVENANCE_KEYS}
     facts = {**{k: _format_fact(v) for k, v in facts.items()}, **_csv_facts(results, source)}
     table = pd.DataFrame({"field": list(facts), "value": list(facts.values())})
     section.blocks.append(
         table_block(table, "Run: when, where, how (from run.json) and what (from the CSV)")
     )
-    versions = _versions(results, metadata)
-    if not versions.empty:
-        section.blocks.append(table_block(versions, "Library versions that produced the numbers"))
+    section.blocks.extend(_provenance_blocks(results, metadata))
     return section
 
 

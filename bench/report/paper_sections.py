@@ -240,7 +240,10 @@ def _postures(section: Section, results: pd.DataFrame) -> Section:
 
 
 TABLE2 = SectionSpec(
-    "table2", "Paper Table 2: iterations to convergence, published vs ours", _table2
+    "table2",
+    "Paper Table 2: iterations to convergence, published vs ours",
+    _table2,
+    families=(PAPER_FAMILY,),
 )
 ALPHA = SectionSpec(
     "alpha",
@@ -248,8 +251,17 @@ ALPHA = SectionSpec(
     _alpha,
     "The paper reports that the conventional method's convergence depends on α and that it "
     "diverges for α > 0.9, while the proposed method has no such parameter.",
+    families=(PAPER_FAMILY,),
 )
 CONVERGENCE = SectionSpec(
-    "convergence", "Paper tests: convergence of V1 and V2 (Figures 7–8)", _convergence
+    "convergence",
+    "Paper tests: convergence of V1 and V2 (Figures 7–8)",
+    _convergence,
+    families=(PAPER_FAMILY,),
 )
-POSTURES = SectionSpec("postures", "Paper tests: final postures of paper9 (Figures 7–9)", _postures)
+POSTURES = SectionSpec(
+    "postures",
+    "Paper tests: final postures of paper9 (Figures 7–9)",
+    _postures,
+    families=(PAPER_FAMILY,),
+)

@@ -11,9 +11,11 @@ import math
 import numpy as np
 import pandas as pd
 
+from ikbench.bench.report.applicable import applicable
 from ikbench.bench.results import PARAM_PREFIX
 
 PAPER_TESTS = ("test1", "test2", "test3", "test4")
+SINGULAR_ID = "paper/singular"
 TABLE2_ALPHAS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7)
 
 # Table 2 of Sekiguchi & Takesue (2020), decoded from the seed text. The per-test values for
@@ -39,8 +41,9 @@ ROW_NAMES = (*PAPER_TESTS, "average")
 
 
 def paper_rows(results: pd.DataFrame) -> pd.DataFrame:
-    """Rows of the four paper tests, with a ``test`` column."""
-    rows = results[results["problem_id"].isin([f"paper/{t}" for t in PAPER_TESTS])].copy()
+    """Applicable rows of the four paper tests, with a ``test`` column."""
+    rows = applicable(results[results["problem_id"].isin([f"paper/{t}" for t in PAPER_TESTS])])
+    rows = rows.copy()
     rows["test"] = rows["problem_id"].str.split("/").str[1]
     return rows
 
@@ -190,7 +193,6 @@ def methods_on_paper_tests(results: pd.DataFrame) -> pd.DataFrame:
     default alpha are left to :func:`alpha_sweep`; methods that cannot take the tests
     (``not_applicable`` rows) are left out."""
     rows = paper_rows(results)
-    rows = rows[rows["status"] != "not_applicable"]
     data = {}
     for label, group in rows.groupby("method_label", sort=False):
         first = group.iloc[0]
@@ -200,3 +202,12 @@ def methods_on_paper_tests(results: pd.DataFrame) -> pd.DataFrame:
         by_test["median wall time [ms]"] = float(group["wall_time_s"].median() * 1e3)
         data[label] = by_test
     return pd.DataFrame(data).T
+
+
+def singular_table(results: pd.DataFrame) -> pd.DataFrame:
+    """The singular test's applicable rows: method, iterations, final V1, its true minimum
+    V1* and V1/V1* (energies in the problem's unit; ``not_applicable`` rows left out)."""
+    rows = applicable(results[results["problem_id"] == SINGULAR_ID])
+    shown = rows[["method_label", "iterations", "energy_l0", "energy_ref_l0"]].copy()
+    shown["V1/V1*"] = shown["energy_l0"] / shown["energy_ref_l0"]
+    return shown.rename(columns={"energy_l0": "V1", "energy_ref_l0": "V1*"})

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ikbench.bench.report.applicable import applicable
+
 PROFILE_METRICS = {
     "wall_time_s": "wall time",
     "iterations": "iterations",
@@ -26,8 +28,7 @@ def cost_matrix(results: pd.DataFrame, metric: str) -> pd.DataFrame:
         results: Rows of results.csv (one family, typically).
         metric: ``wall_time_s`` (s) or ``iterations``.
     """
-    if "status" in results:
-        results = results[results["status"] != "not_applicable"]
+    results = applicable(results)
     cost = results[metric].astype(float).to_numpy()
     if metric == "iterations":
         cost = np.maximum(cost, 1.0)

@@ -155,4 +155,5 @@ PROTOCOL = SectionSpec(
     _protocol,
     "TRAC-IK's benchmark: random reachable tool poses, success at 1e-5 m and rad, restarts "
     "within a time budget per query.",
+    families=POSE_FAMILIES,
 )

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ikbench.bench.report.applicable import NOT_APPLICABLE, applicable
 from ikbench.bench.report.stats import rate
 
 SGM_SHIFT_S = 1e-3  # shift of the shifted geometric mean of wall time, in seconds (1 ms)
@@ -36,14 +37,6 @@ def shifted_geometric_mean(values: np.ndarray, shift: float) -> float:
     if v.size == 0:
         return float("nan")
     return float(np.exp(np.mean(np.log(v + shift))) - shift)
-
-
-NOT_APPLICABLE = "not_applicable"
-
-
-def applicable(rows: pd.DataFrame) -> pd.DataFrame:
-    """The rows of problems the method could take (``not_applicable`` rows left out)."""
-    return rows[rows["status"] != NOT_APPLICABLE]
 
 
 def coverage_matrix(results: pd.DataFrame) -> pd.DataFrame:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from ikbench.bench.report.applicable import applicable
 from ikbench.bench.report.blocks import Section, SectionSpec, note_block, table_block
 from ikbench.bench.report.paper_tables import PUBLISHED_PROPOSED, TABLE2_ALPHAS, table2
 from ikbench.bench.report.stats import ALPHA, mcnemar_p, rate, wilcoxon_p
@@ -32,10 +33,6 @@ class Ranked:
     label: str
     key: float
     text: str
-
-
-def _applicable(rows: pd.DataFrame) -> pd.DataFrame:
-    return rows[rows["status"] != "not_applicable"] if "status" in rows else rows
 
 
 def _query_id(rows: pd.DataFrame) -> pd.Series:
@@ -239,7 +236,7 @@ def _family_row(family: str, rows: pd.DataFrame, priority: bool = True) -> dict[
 
 def verdict_table(results: pd.DataFrame) -> pd.DataFrame:
     """One row per family (the paper's experiment aside) and one over all of them."""
-    rows = _applicable(results[results["family"] != PAPER_FAMILY])
+    rows = applicable(results[results["family"] != PAPER_FAMILY])
     if rows.empty:
         return pd.DataFrame()
     records = [_family_row(str(f), g) for f, g in rows.groupby("family", sort=False)]
@@ -250,7 +247,7 @@ def verdict_table(results: pd.DataFrame) -> pd.DataFrame:
 
 def hard_groups(results: pd.DataFrame) -> pd.DataFrame:
     """Family × robot groups where even the best method solves less than half."""
-    rows = _applicable(results[results["family"] != PAPER_FAMILY])
+    rows = applicable(results[results["family"] != PAPER_FAMILY])
     if rows.empty:
         return pd.DataFrame()
     if "tags" in rows:  # unattainable by design: failing them is expected
@@ -273,7 +270,7 @@ def hard_groups(results: pd.DataFrame) -> pd.DataFrame:
 def paper_verdict(results: pd.DataFrame) -> str:
     """One line on the paper's claims: Table 2's averages, the proposed method against the
     multiplier at every published α, and the singular test."""
-    paper = _applicable(results[results["family"] == PAPER_FAMILY])
+    paper = applicable(results[results["family"] == PAPER_FAMILY])
     if paper.empty:
         return ""
     table = table2(results)

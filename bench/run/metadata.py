@@ -8,6 +8,7 @@ import os
 import platform
 import subprocess
 import sys
+from collections.abc import Mapping
 from functools import cache
 from importlib import metadata
 from pathlib import Path
@@ -21,18 +22,29 @@ def _version(name: str) -> str:
         return "not installed"
 
 
+# What every row depends on, whatever the method: ikbench itself, the robot models and
+# their kinematics, and the common evaluator's compiled kernels and reference optimizer.
+HARNESS_DISTRIBUTIONS = ("ikbench", "pin", "numpy", "scipy", "numba", "example-robot-data")
+PYTHON = "python"
+
+
 @cache
-def library_versions() -> str:
-    """``name=version`` of the libraries that determine the numbers, ';'-joined."""
-    names = ("ikbench", "pin", "numpy", "scipy", "mujoco", "mink", "qpsolvers", "daqp")
-    parts = []
-    for name in names:
-        try:
-            parts.append(f"{name}={metadata.version(name)}")
-        except metadata.PackageNotFoundError:
-            continue
-    parts.append(f"python={platform.python_version()}")
-    return ";".join(parts)
+def environment(distributions: tuple[str, ...] = ()) -> dict[str, str]:
+    """``{name: version}`` of the harness's distributions, then ``distributions`` (a
+    method's), then Python; a distribution that is not installed says so."""
+    names = dict.fromkeys((*HARNESS_DISTRIBUTIONS, *distributions))
+    versions = {name: _version(name) for name in names if name != PYTHON}
+    return {**versions, PYTHON: platform.python_version()}
+
+
+def merged_versions(environments: Mapping[str, Mapping[str, str]]) -> dict[str, str]:
+    """Every library of ``environments`` with its version, sorted by name; a library found
+    at several versions (a run resumed after an upgrade) lists them, ``', '``-joined."""
+    found: dict[str, set[str]] = {}
+    for versions in environments.values():
+        for name, version in versions.items():
+            found.setdefault(name, set()).add(version)
+    return {name: ", ".join(sorted(found[name])) for name in sorted(found)}
 
 
 def cpu_model() -> str:
@@ -83,8 +95,20 @@ def machine_description() -> str:
     return f"{cpu_model()}, {os.cpu_count()} cores, {platform.system()} {platform.machine()}"
 
 
-def run_metadata(**extra: Any) -> dict[str, Any]:
-    """Date, command line, commit, machine and library versions of this process."""
+def provenance(environments: Mapping[str, Mapping[str, str]]) -> dict[str, Any]:
+    """run.json's ``versions`` (every library that produced a row, name -> version) and
+    ``environments`` (each ``env_id`` of the rows -> its ``{name: version}``)."""
+    return {
+        "versions": merged_versions(environments),
+        "environments": {key: dict(sorted(env.items())) for key, env in environments.items()},
+    }
+
+
+def run_metadata(
+    environments: Mapping[str, Mapping[str, str]] | None = None, **extra: Any
+) -> dict[str, Any]:
+    """Date, command line, commit, machine, and the library versions of the rows'
+    ``environments`` (:func:`provenance`)."""
     return {
         "date_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "command": " ".join(["ikbench", *sys.argv[1:]]),
@@ -92,7 +116,7 @@ def run_metadata(**extra: Any) -> dict[str, Any]:
         "commit": git_commit(),
         "machine": machine_description(),
         "python": platform.python_version(),
-        "versions": library_versions(),
+        **provenance(environments or {}),
         **extra,
     }
 

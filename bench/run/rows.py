@@ -8,9 +8,17 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ikbench.bench.results import PARAM_PREFIX, format_list, format_vector
+from ikbench.bench.results import (
+    ENV_COLUMN,
+    ENVIRONMENT,
+    PARAM_PREFIX,
+    environment_id,
+    format_list,
+    format_vector,
+)
 from ikbench.bench.run.job import Job
-from ikbench.bench.run.metadata import library_versions
+from ikbench.bench.run.metadata import environment
+from ikbench.methods import UnknownMethodError
 from ikbench.problems import Evaluation, Problem, Result
 from ikbench.problems.reference import KNOWN_SOURCE
 from ikbench.problems.stopping import ORIENTATION_TOL_DEG, POSITION_TOL_MM, TRACIK_AXIS_TOL
@@ -159,5 +167,16 @@ def build_row(
     row["q_final_rad"] = format_vector(result.q)
     if job.record_traces:
         row |= _traces(job, result)
-    row["versions"] = library_versions()
-    return row
+    return row | environment_columns(job)
+
+
+def environment_columns(job: Job) -> dict[str, Any]:
+    """The row's environment, ``{name: version}`` of the harness's distributions and those
+    the job's method declares (only the harness's for a method this process does not know),
+    and its ``env_id``."""
+    try:
+        names = job.variant.distributions
+    except UnknownMethodError:
+        names = ()
+    versions = dict(environment(names))
+    return {ENV_COLUMN: environment_id(versions), ENVIRONMENT: versions}

@@ -4,6 +4,14 @@ The only contract for a method (built-in or plugin) is :class:`MethodProtocol`: 
 a ``parameters`` mapping of declared parameters with defaults, a constructor taking those
 parameters as keyword arguments, and ``solve(problem) -> Result``. :class:`Method` and
 :func:`ikbench.methods.framework.driver.iterate` make that easy but are not required.
+
+Optionally, a method names the installed distributions (as pip spells them) whose code
+produces its rows: ``distributions = ("pin-pink", "qpsolvers")``, or a class method
+``distributions_for(params) -> tuple[str, ...]`` when they depend on the parameters (the
+QP solver a ``solver`` parameter selects). The harness records their versions with every
+row, beside those every row depends on, and adds the distribution that ships the method's
+own module when :func:`importlib.metadata.packages_distributions` knows it
+(:func:`method_distributions`).
 """
 
 from __future__ import annotations
@@ -11,6 +19,8 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cache
+from importlib import metadata
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 from ikbench.problems import Problem, Result
@@ -62,12 +72,35 @@ class Parameter:
 
 @runtime_checkable
 class MethodProtocol(Protocol):
-    """What the harness needs from a method."""
+    """What the harness needs from a method (``distributions`` and ``distributions_for``
+    are optional: see the module docstring)."""
 
     name: str
     parameters: Mapping[str, Any]
 
     def solve(self, problem: Problem) -> Result: ...
+
+
+@cache
+def _packages_distributions() -> dict[str, list[str]]:
+    return metadata.packages_distributions()
+
+
+def shipping_distributions(method_cls: Any) -> tuple[str, ...]:
+    """The installed distributions that ship the top-level package of ``method_cls``'s
+    module (none for a module loaded from a file, or not installed)."""
+    top = str(getattr(method_cls, "__module__", "") or "").split(".")[0]
+    return tuple(_packages_distributions().get(top, ()))
+
+
+def method_distributions(method_cls: Any, params: Mapping[str, Any]) -> tuple[str, ...]:
+    """The distributions the rows of ``method_cls`` with ``params`` depend on: those it
+    declares (``distributions_for(params)``, else ``distributions``, else none), then the
+    ones that ship its module; each once, in that order."""
+    hook = getattr(method_cls, "distributions_for", None)
+    declared = hook(params) if callable(hook) else getattr(method_cls, "distributions", ())
+    names = [*(declared or ()), *shipping_distributions(method_cls)]
+    return tuple(dict.fromkeys(str(name) for name in names))
 
 
 def declared_defaults(method_cls: Any) -> dict[str, Any]:
@@ -98,15 +131,24 @@ def resolve_parameters(method_cls: Any, overrides: Mapping[str, Any]) -> dict[st
 class Method:
     """Optional base class: stores resolved parameters in ``self.params``.
 
-    Subclasses set ``name`` and ``parameters`` and implement :meth:`solve`.
+    Subclasses set ``name`` and ``parameters`` and implement :meth:`solve`; they set
+    ``distributions`` (or override :meth:`distributions_for`) to the distributions whose
+    code produces their rows.
     """
 
     name: ClassVar[str] = ""
     description: ClassVar[str] = ""
     parameters: ClassVar[Mapping[str, Parameter]] = {}
+    distributions: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, **overrides: Any) -> None:
         self.params = resolve_parameters(type(self), overrides)
+
+    @classmethod
+    def distributions_for(cls, params: Mapping[str, Any]) -> tuple[str, ...]:
+        """The distributions the rows of this method with ``params`` depend on; by default
+        :attr:`distributions`."""
+        return tuple(cls.distributions)
 
     def prepare(self, problem: Problem) -> None:
         """Work that depends on the robot, not on the query (a model conversion, loading

@@ -11,6 +11,7 @@ from ikbench.methods.framework.protocol import (
     MethodParameterError,
     MethodProtocol,
     declared_defaults,
+    method_distributions,
     resolve_parameters,
 )
 from ikbench.problems.exceptions import IkBenchError
@@ -83,6 +84,12 @@ class MethodVariant:
         """Names of the parameters whose value differs from the declared default, sorted."""
         defaults = declared_defaults(get_method_class(self.name))
         return tuple(sorted(k for k, v in self.params.items() if defaults.get(k) != v))
+
+    @property
+    def distributions(self) -> tuple[str, ...]:
+        """The distributions this variant's rows depend on beyond the harness's own
+        (:func:`ikbench.methods.framework.protocol.method_distributions`)."""
+        return method_distributions(get_method_class(self.name), self.params)
 
     @property
     def label(self) -> str:

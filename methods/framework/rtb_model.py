@@ -188,6 +188,7 @@ class RtbMethod(Method):
     """One of the Toolbox's compiled solvers; subclasses name it and pass its arguments."""
 
     capabilities: ClassVar[Capabilities] = RTB_CAPABILITIES
+    distributions: ClassVar[tuple[str, ...]] = ("roboticstoolbox-python",)
     solver: ClassVar[str] = ""
 
     def prepare(self, problem: Problem) -> None:

@@ -39,6 +39,8 @@ class CompiledMethod(Method):
     the numba cache; compiles on a cold cache) before the first timed solve of a process,
     instead of inside it (measured: 0.14 s from the cache, 20-26 s cold)."""
 
+    distributions = ("numba",)
+
     def prepare(self, problem: Problem) -> None:
         ensure_warm()
 

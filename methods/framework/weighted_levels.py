@@ -52,6 +52,21 @@ class WeightedLevels:
             b *= w
 
 
+# The distribution of each qpsolvers back-end a ``solver`` parameter can select.
+QP_SOLVER_DISTRIBUTIONS = {
+    "daqp": "daqp",
+    "osqp": "osqp",
+    "proxqp": "proxsuite",
+    "quadprog": "quadprog",
+}
+
+
+def qp_distributions(solver: str) -> tuple[str, ...]:
+    """qpsolvers and the distribution of the back-end ``solver`` (e.g. proxsuite for
+    ``proxqp``)."""
+    return ("qpsolvers", QP_SOLVER_DISTRIBUTIONS.get(solver, solver))
+
+
 def qp_parameters(library: str, solvers: tuple[str, ...], damping: str) -> dict[str, Parameter]:
     """The parameters of a QP differential-IK library driven with levels as weights (mink,
     pink): ``library`` names it in the descriptions, ``solvers`` are its qpsolvers
