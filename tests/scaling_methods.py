@@ -1,4 +1,4 @@
-"""Misbehaving methods for the scaling tests: slow, hung, crashing workers.
+"""Misbehaving methods for the scaling tests: slow, gated, hung, crashing workers.
 
 A module (not test-local classes) so that worker processes, forked or spawned (Dask), can
 import the classes by reference. Register them with :func:`register`.
@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ikbench.bench.run.job import REPEAT_BELOW_S
 from ikbench.methods import Method, Parameter, SpringZeta, register_method
 from ikbench.problems import Problem, Result, Status
 
@@ -31,6 +32,54 @@ class Slow(Method):
     def solve(self, problem: Problem) -> Result:
         time.sleep(self.params["delay"])
         return _unchanged(problem)
+
+
+GATE_WAIT_S = 600.0  # a gated solve left waiting gives up after this, so no process lingers
+
+
+class Gated(Method):
+    """Returns q0 at once with a ticket, else once the gate is open: a solve takes (removes)
+    one of the files ``ticket*`` in the directory ``gate``, or, when none is left, waits
+    until ``gate/open`` exists. A test thus decides how many solves a run finishes before
+    the others must wait, whatever the load of the machine. Every solve takes longer than
+    :data:`REPEAT_BELOW_S`, so that timing repeats never solve a job twice."""
+
+    name = "test_gated"
+    parameters = {"gate": Parameter("", "directory of the tickets and of the file 'open'")}
+
+    def solve(self, problem: Problem) -> Result:
+        gate = Path(self.params["gate"])
+        time.sleep(2 * REPEAT_BELOW_S)
+        if not _take_ticket(gate):
+            deadline = time.monotonic() + GATE_WAIT_S
+            while not (gate / "open").exists() and time.monotonic() < deadline:
+                time.sleep(0.01)
+        return _unchanged(problem)
+
+
+def _take_ticket(gate: Path) -> bool:
+    """Remove one ticket from ``gate``; whether there was one (one taker per ticket, also
+    between processes)."""
+    for ticket in sorted(gate.glob("ticket*")):
+        try:
+            ticket.unlink()
+        except FileNotFoundError:
+            continue
+        return True
+    return False
+
+
+def make_gate(directory: Path, tickets: int) -> Path:
+    """A closed gate in ``directory`` with ``tickets`` tickets (see :class:`Gated`)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    for number in range(tickets):
+        (directory / f"ticket{number:04d}").touch()
+    return directory
+
+
+def open_gate(directory: Path) -> None:
+    """Let every waiting and later :class:`Gated` solve through."""
+    (directory / "open").touch()
 
 
 class Hang(Method):
@@ -97,5 +146,5 @@ class FailsOnce(KilledOnce):
 
 def register() -> None:
     """Register every method of this module (idempotent)."""
-    for cls in (Slow, Hang, Segfault, Exit, KilledOnce, FailsOnce):
+    for cls in (Slow, Gated, Hang, Segfault, Exit, KilledOnce, FailsOnce):
         register_method(cls, origin="tests/scaling_methods.py")

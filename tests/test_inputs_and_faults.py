@@ -171,15 +171,29 @@ def test_workers_exit_when_their_parent_is_killed(tmp_path):
     command = [*RUN, "--plugin", "scaling_methods", "--suite", "paper", "--workers", "2"]
     command += ["--method", "test_hang", "--out", str(tmp_path)]
     parent = subprocess.Popen(command, env=ENV)
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and len(psutil.Process(parent.pid).children()) < 2:
-        time.sleep(0.05)
-    workers = psutil.Process(parent.pid).children()
-    assert len(workers) == 2
-    parent.send_signal(signal.SIGKILL)
-    parent.wait(timeout=10)
-    _, alive = psutil.wait_procs(workers, timeout=5)
+    try:
+        workers = _wait_for_children(parent, 2)
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(timeout=WAIT_S)
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+    _, alive = psutil.wait_procs(workers, timeout=WAIT_S)  # each exits within 0.5 s unloaded
     assert not alive, f"workers outlived their parent: {alive}"
+
+
+WAIT_S = 60.0  # only a broken run takes this long to reach a state
+
+
+def _wait_for_children(parent: subprocess.Popen, count: int) -> list[psutil.Process]:
+    """``parent``'s worker processes once it has ``count`` (its solves hang: it keeps
+    them); fail if it ends first."""
+    deadline = time.monotonic() + WAIT_S
+    while len(children := psutil.Process(parent.pid).children()) < count:
+        assert parent.poll() is None, f"the run ended (code {parent.returncode}) first"
+        assert time.monotonic() < deadline, f"no {count} workers after {WAIT_S} s"
+        time.sleep(0.05)
+    return children
 
 
 def test_a_serial_solve_that_exits_the_process_keeps_every_finished_row(tmp_path):

@@ -36,7 +36,7 @@ from ikbench.bench.run.executors import (
 from ikbench.bench.run.job import Job, row_key
 from ikbench.bench.run.store import STORE_NAME, ResultStore, StoreError, read_rows
 from ikbench.methods import parse_method_spec
-from ikbench.problems import Status, build_suite
+from ikbench.problems import Status, build_suite, dump_problems, paper_problems
 
 TIMING = list(TIMING_COLUMNS)
 TESTS_DIR = Path(__file__).parent
@@ -117,33 +117,61 @@ def test_a_dask_worker_crash_becomes_an_error_row(dask_address: str) -> None:
     assert (frame["status"][1::2] == Status.CONVERGED).all()
 
 
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS_DIR), str(REPO)])}
+STATE_TIMEOUT_S = 120.0  # only a broken run takes this long to reach a state
+
+
+def _ikbench_run(*args: str) -> list[str]:
+    """``ikbench run --quiet`` in a fresh interpreter."""
+    return [sys.executable, "-m", "ikbench.bench.cli", "run", "--quiet", *args]
+
+
 def _cli(*args: str) -> list[str]:
-    """``ikbench run`` in a fresh interpreter, with the test methods as a ``--plugin``."""
-    plugin = ["--plugin", "scaling_methods"]
-    return [
-        sys.executable,
-        "-m",
-        "ikbench.bench.cli",
-        "run",
-        "--quiet",
-        "--suite",
-        "paper",
-        *plugin,
-        *args,
-    ]
+    """``ikbench run`` on the paper suite, with the test methods as a ``--plugin``."""
+    return _ikbench_run("--suite", "paper", "--plugin", "scaling_methods", *args)
+
+
+def _method_args(specs: list[str]) -> list[str]:
+    return [arg for spec in specs for arg in ("--method", spec)]
+
+
+def _wait_for_rows(process: subprocess.Popen, store: Path, rows: int) -> None:
+    """Return once ``store`` holds ``rows`` whole rows (lines ended); fail if the run ends
+    first."""
+    deadline = time.monotonic() + STATE_TIMEOUT_S
+    while not (store.is_file() and store.read_text().count("\n") >= rows):
+        assert process.poll() is None, f"the run ended (code {process.returncode}) first"
+        assert time.monotonic() < deadline, f"no {rows} rows in {store} after a long wait"
+        time.sleep(0.02)
 
 
 def _interrupt_after(command: list[str], rows: int, sig: int, out: Path) -> int:
-    """Start ``command``, send ``sig`` once the store holds ``rows`` rows; its exit code."""
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS_DIR), str(REPO)])}
-    process = subprocess.Popen(command, env=env, cwd=REPO)
-    store, deadline = out / STORE_NAME, time.monotonic() + 60
-    while time.monotonic() < deadline and process.poll() is None:
-        if store.is_file() and len(store.read_text().splitlines()) >= rows:
-            break
-        time.sleep(0.02)
-    process.send_signal(sig)
-    return process.wait(timeout=60)
+    """Start ``command``, send ``sig`` once the store holds ``rows`` rows; its exit code.
+
+    The run must contain gated solves (``test_gated``) with fewer tickets than it has gated
+    jobs, so that it waits at the gate and cannot finish before the signal.
+    """
+    process = subprocess.Popen(command, env=ENV, cwd=REPO)
+    try:
+        _wait_for_rows(process, out / STORE_NAME, rows)
+        process.send_signal(sig)
+        return process.wait(timeout=STATE_TIMEOUT_S)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+
+
+def _gated_specs(tmp_path: Path, tickets: int) -> tuple[list[str], Path]:
+    """spring_zeta and a gated method whose gate (in ``tmp_path``) lets ``tickets``
+    solves through before it is opened."""
+    gate = scaling_methods.make_gate(tmp_path / "gate", tickets)
+    return ["spring_zeta", f"test_gated:gate={gate}"], gate
+
+
+# The paper's 5 problems x 2 methods, 2 gated solves let through: a serial run stores 5
+# rows (spring_zeta on tests 1-3, the gated solve on tests 1-2) and waits; 2 workers 6.
+PAPER_JOBS, TICKETS, ROWS_AT_GATE = 10, 2, 5
 
 
 @pytest.mark.parametrize(
@@ -153,33 +181,142 @@ def _interrupt_after(command: list[str], rows: int, sig: int, out: Path) -> int:
 def test_an_interrupted_run_resumes_without_duplicates_or_gaps(
     tmp_path: Path, sig: int, first: list[str], second: list[str]
 ) -> None:
-    specs = ["spring_zeta", "test_slow:delay=0.1", "test_slow:delay=0.12"]
-    methods = [arg for spec in specs for arg in ("--method", spec)]
+    out = tmp_path / "run"
+    specs, gate = _gated_specs(tmp_path, TICKETS)
+    methods = _method_args(specs)
     jobs = paper_jobs(*specs)
-    code = _interrupt_after(_cli(*methods, "--out", str(tmp_path), *first), 4, sig, tmp_path)
+    assert len(jobs) == PAPER_JOBS
+    code = _interrupt_after(_cli(*methods, "--out", str(out), *first), ROWS_AT_GATE, sig, out)
     assert code == (130 if sig == signal.SIGINT else -signal.SIGKILL)
-    saved = read_rows(tmp_path / STORE_NAME)
-    assert 4 <= len(saved) < len(jobs)
+    saved = read_rows(out / STORE_NAME)
+    assert ROWS_AT_GATE <= len(saved) < len(jobs)
     if sig == signal.SIGINT:  # Ctrl-C also writes results.csv with every finished row
-        assert len(pd.read_csv(tmp_path / "results.csv")) == len(saved)
-    env_cmd = _cli(*methods, "--resume", str(tmp_path), *second)
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS_DIR), str(REPO)])}
-    subprocess.run(env_cmd, env=env, cwd=REPO, check=True, timeout=120)
-    rows = read_rows(tmp_path / STORE_NAME)
+        assert len(pd.read_csv(out / "results.csv")) == len(saved)
+    scaling_methods.open_gate(gate)
+    resume = _cli(*methods, "--resume", str(out), *second)
+    subprocess.run(resume, env=ENV, cwd=REPO, check=True, timeout=STATE_TIMEOUT_S)
+    rows = read_rows(out / STORE_NAME)
     keys = [row_key(r) for r in rows]
     assert len(keys) == len(set(keys)) == len(jobs)
     assert rows[: len(saved)] == saved  # finished rows kept as they were, not redone
-    frame = pd.read_csv(tmp_path / "results.csv")
-    reference = pd.read_csv(_serial_csv(jobs, specs, tmp_path.parent / f"ref{sig}"))
+    frame = pd.read_csv(out / "results.csv")
+    reference = pd.read_csv(_serial_csv(specs, tmp_path / "reference"))
     pd.testing.assert_frame_equal(untimed(frame), untimed(reference))
-    meta = json.loads((tmp_path / "run.json").read_text())
+    meta = json.loads((out / "run.json").read_text())
     assert meta["resumed_solves"] == len(saved)
 
 
-def _serial_csv(jobs: list[Job], specs: list[str], out: Path) -> Path:
-    methods = [arg for spec in specs for arg in ("--method", spec)]
-    assert main(["run", "--quiet", "--suite", "paper", *methods, "--out", str(out)]) == 0
+def _serial_csv(specs: list[str], out: Path, *selection: str) -> Path:
+    """results.csv of an uninterrupted serial run of the specs on the paper suite (or on
+    ``selection``)."""
+    chosen = list(selection) or ["--suite", "paper"]
+    command = ["run", "--quiet", *chosen, *_method_args(specs), "--out", str(out)]
+    assert main(command) == 0
     return out / "results.csv"
+
+
+def _store_keys(out: Path) -> list:
+    return [row_key(row) for row in read_rows(out / STORE_NAME)]
+
+
+def test_a_killed_run_resumes_its_own_selection_from_the_directory_alone(
+    tmp_path: Path,
+) -> None:
+    out = tmp_path / "run"
+    specs, gate = _gated_specs(tmp_path, TICKETS)
+    selection = ["--suite", "paper", "--suite", "conflict", "--robot", "paper9", "--count", "2"]
+    selection += ["--no-reference"]
+    command = _ikbench_run(*selection, "--plugin", "scaling_methods", *_method_args(specs))
+    code = _interrupt_after([*command, "--out", str(out)], ROWS_AT_GATE, signal.SIGKILL, out)
+    assert code == -signal.SIGKILL and not (out / "run.json").exists()
+    saved = read_rows(out / STORE_NAME)
+    scaling_methods.open_gate(gate)
+    resume = _ikbench_run("--resume", str(out), "--workers", "2")
+    subprocess.run(resume, env=ENV, cwd=REPO, check=True, timeout=STATE_TIMEOUT_S)
+    reference = pd.read_csv(_serial_csv(specs, tmp_path / "whole", *selection))
+    keys, whole = _store_keys(out), _store_keys(tmp_path / "whole")
+    assert len(keys) == len(set(keys)) == len(whole) == 14  # paper 5 + conflict 2, x 2
+    assert set(keys) == set(whole)
+    assert read_rows(out / STORE_NAME)[: len(saved)] == saved
+    meta = json.loads((out / "run.json").read_text())
+    assert (meta["resumed_solves"], meta["new_solves"]) == (len(saved), 14 - len(saved))
+    frame = pd.read_csv(out / "results.csv")  # --no-reference kept, as every other option
+    pd.testing.assert_frame_equal(untimed(frame), untimed(reference))
+
+
+def _finished_paper_run(out: Path) -> list[str]:
+    """A finished run of spring_zeta on the paper suite in ``out``; its options."""
+    options = ["--suite", "paper", "--method", "spring_zeta", "--no-report", "--no-reference"]
+    assert main(["run", "--quiet", *options, "--out", str(out)]) == 0
+    return options
+
+
+def _contents(out: Path) -> dict[str, bytes]:
+    return {path.name: path.read_bytes() for path in sorted(out.iterdir())}
+
+
+def test_resuming_a_finished_run_solves_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    options = _finished_paper_run(tmp_path)
+    record = json.loads((tmp_path / "selection.json").read_text())
+    assert record["format"] == 1 and record["jobs"] == 5
+    assert record["options"]["suite"] == ["paper"] and record["options"]["no_reference"]
+    before = _contents(tmp_path)
+    capsys.readouterr()
+    assert main(["run", "--resume", str(tmp_path)]) == 0
+    assert "complete: all 5 solves are stored" in capsys.readouterr().err
+    assert main(["run", "--quiet", "--resume", str(tmp_path), *options[:4]]) == 0
+    assert "nothing to solve" in capsys.readouterr().err
+    assert _contents(tmp_path) == before
+
+
+def test_a_resume_with_another_selection_is_refused_naming_the_options(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _finished_paper_run(tmp_path)
+    before = _contents(tmp_path)
+    capsys.readouterr()
+    command = ["run", "--quiet", "--resume", str(tmp_path), "--suite", "pose"]
+    assert main([*command, "--method", "spring", "--count", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "the selection differs from the run's" in err
+    assert "--suite pose (recorded: paper)" in err and "--count 2 (recorded: not given)" in err
+    assert "--method spring (recorded: spring_zeta)" in err
+    assert main(["run", "--quiet", "--resume", str(tmp_path), "--repeat", "2"]) == 0
+    err = capsys.readouterr().err
+    assert "warning:" in err and "--repeat 2 (recorded: not given)" in err
+    assert _contents(tmp_path) == before
+
+
+def test_a_resume_refuses_a_problem_file_changed_since_the_run_started(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    problems = dump_problems(paper_problems()[:2], tmp_path / "problems.yaml")
+    out = tmp_path / "run"
+    command = ["run", "--quiet", "--problems", str(problems), "--method", "spring_zeta"]
+    assert main([*command, "--no-report", "--out", str(out)]) == 0
+    record = json.loads((out / "selection.json").read_text())
+    assert record["problem_files"][0]["resolved"] == str(problems.resolve())
+    dump_problems(paper_problems()[:3], problems)
+    capsys.readouterr()
+    assert main(["run", "--quiet", "--resume", str(out)]) == 2
+    assert f"--problems {problems}: the file changed since the run started" in (
+        capsys.readouterr().err
+    )
+
+
+def test_a_directory_without_a_record_resumes_from_the_command_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    options = _finished_paper_run(tmp_path)
+    (tmp_path / "selection.json").unlink()
+    capsys.readouterr()
+    assert main(["run", "--quiet", "--resume", str(tmp_path), *options]) == 0
+    assert "has no selection.json" in capsys.readouterr().err
+    meta = json.loads((tmp_path / "run.json").read_text())
+    assert (meta["resumed_solves"], meta["new_solves"]) == (5, 0)
+    assert "selection_id" not in meta and not (tmp_path / "selection.json").exists()
 
 
 def test_store_ignores_a_truncated_last_line_and_refuses_a_missing_store(tmp_path: Path) -> None:

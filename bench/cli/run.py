@@ -4,7 +4,9 @@
 anything runs. After the solves, the best known optimum of every level the problems do not
 know is found on the same workers (:mod:`ikbench.bench.run.references`); ``--no-reference``
 skips that (the ``energy_ref_l{L}`` / ``energy_gap_l{L}`` columns then stay empty where the
-optimum is not known by construction).
+optimum is not known by construction). The selection is recorded in ``selection.json``
+before any solve, so that ``--resume DIR`` alone completes the run
+(:mod:`ikbench.bench.cli.run_record`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,13 @@ from pathlib import Path
 import pandas as pd
 
 from ikbench.bench.cli.options import add_plugin_argument, add_selection_arguments
+from ikbench.bench.cli.run_record import (
+    UNSET_DEFAULTS,
+    Settled,
+    confirm_jobs,
+    run_is_complete,
+    settle_options,
+)
 from ikbench.bench.report.page import rebuild_report
 from ikbench.bench.report.paper_tables import (
     alpha_sweep,
@@ -69,8 +78,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=Path,
         default=None,
         metavar="DIR",
-        help="complete the run in DIR (its results.jsonl), skipping finished solves; "
-        "writes into DIR",
+        help="complete the run in DIR with the selection recorded in DIR/selection.json, "
+        "skipping the solves in its results.jsonl; writes into DIR",
     )
     parser.add_argument(
         "--retry-errors",
@@ -127,7 +136,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="skip the SciPy reference solutions (optimality gap columns stay empty)",
     )
-    parser.set_defaults(handler=main)
+    parser.set_defaults(handler=main, **UNSET_DEFAULTS)
 
 
 def selection(args: argparse.Namespace) -> Selection:
@@ -300,11 +309,13 @@ def write_outputs(
 
 def main(args: argparse.Namespace) -> int:
     """Exit status 0, 1 when the report or a reference failed (results.csv is kept), 2 on
-    bad input."""
-    options = batch_options(args)
-    if options.retry_errors and not options.resume:
+    bad input (also a resume whose options change the jobs of the recorded run)."""
+    if args.retry_errors and args.resume is None:
         raise IkBenchError("--retry-errors needs --resume DIR")
-    ResultStore.check(options.out_dir, resume=options.resume)
+    if args.resume is not None:
+        ResultStore.check(args.resume, resume=True)
+    settled = settle_options(args)
+    options = batch_options(args)
     check_output(options.out_dir)
     executor = make_executor(
         workers=options.workers,
@@ -313,10 +324,26 @@ def main(args: argparse.Namespace) -> int:
         plugins=options.plugins,
     )
     jobs = jobs_of(args)
+    if not options.resume:
+        ResultStore(options.out_dir).close()  # no old rows beside the new record
+    record = confirm_jobs(settled, args, jobs)
+    if run_is_complete(settled, jobs, retry_errors=options.retry_errors):
+        print(complete_message(settled, len(jobs)), file=sys.stderr)
+        return 0
     solves, execution = run_batch(jobs, options, executor)
+    if record is not None:
+        execution["selection_id"] = record.selection_id
     references_complete = fill_references(args, solves, executor, execution)
     if "timing_warning" in execution:
         print(f"ikbench: warning: {execution['timing_warning']}", file=sys.stderr)
     suites = list(dict.fromkeys(job.suite for job in jobs))
     reported = write_outputs(args, solves, suites, execution)
     return 0 if reported and references_complete else 1
+
+
+def complete_message(settled: Settled, jobs: int) -> str:
+    """What a resume of a finished run says."""
+    return (
+        f"ikbench: the run in {settled.resume} is complete: all {jobs} solves are stored and "
+        "its run.json written; nothing to solve (--retry-errors runs its error rows again)"
+    )
