@@ -8,8 +8,9 @@ bounds are used on revolute robots). Both bounds are in the model's length unit.
 
 from __future__ import annotations
 
-import numpy as np
 import pinocchio as pin
+
+from ikbench.problems.arithmetic import norm3
 
 
 def _joint_path(model: pin.Model, joint: int) -> list[int]:
@@ -22,7 +23,7 @@ def _joint_path(model: pin.Model, joint: int) -> list[int]:
 
 
 def _segments(model: pin.Model, joints: list[int]) -> float:
-    return sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in joints)
+    return sum(norm3(model.jointPlacements[j].translation) for j in joints)
 
 
 def frame_distance_bound(model: pin.Model, frame_a: str, frame_b: str) -> float:
@@ -39,8 +40,8 @@ def frame_distance_bound(model: pin.Model, frame_a: str, frame_b: str) -> float:
     below_a = path_a[: path_a.index(common)]
     below_b = path_b[: path_b.index(common)]
     return (
-        float(np.linalg.norm(fa.placement.translation))
-        + float(np.linalg.norm(fb.placement.translation))
+        norm3(fa.placement.translation)
+        + norm3(fb.placement.translation)
         + _segments(model, below_a)
         + _segments(model, below_b)
     )
@@ -49,6 +50,4 @@ def frame_distance_bound(model: pin.Model, frame_a: str, frame_b: str) -> float:
 def frame_reach_bound(model: pin.Model, frame: str) -> float:
     """Upper bound on the distance of ``frame``'s origin from the world origin, over all q."""
     f = model.frames[model.getFrameId(frame)]
-    return float(np.linalg.norm(f.placement.translation)) + _segments(
-        model, _joint_path(model, f.parentJoint)[:-1]
-    )
+    return norm3(f.placement.translation) + _segments(model, _joint_path(model, f.parentJoint)[:-1])

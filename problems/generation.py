@@ -36,6 +36,7 @@ from typing import ClassVar, Literal
 import numpy as np
 import pinocchio as pin
 
+from ikbench.problems.arithmetic import norm3
 from ikbench.problems.bounds import frame_distance_bound, frame_reach_bound
 from ikbench.problems.catalog import ROBOTS, CatalogRobot, get_robot
 from ikbench.problems.problem import Problem
@@ -130,7 +131,7 @@ def _is_certified(robot: Robot, layout: Sequence[TaskSpec], a: dict, b: dict) ->
         if spec.far_from is None:
             continue
         bound = frame_distance_bound(robot.model, spec.frame, spec.far_from)
-        distance = np.linalg.norm(b[spec.frame].translation - a[spec.far_from].translation)
+        distance = norm3(b[spec.frame].translation - a[spec.far_from].translation)
         if not distance > bound + margin:
             return False
     return True
@@ -161,7 +162,7 @@ def draw_configurations(
 
 def _beyond_reach(robot: Robot, frame: str, pose: pin.SE3, rng: np.random.Generator) -> np.ndarray:
     """A position along ``pose``'s direction from the origin, 1.1-1.3x the reach bound."""
-    direction = pose.translation / np.linalg.norm(pose.translation)
+    direction = pose.translation / norm3(pose.translation)
     return direction * frame_reach_bound(robot.model, frame) * rng.uniform(*BEYOND_REACH)
 
 

@@ -18,6 +18,7 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from ikbench.problems.arithmetic import norm3
 from ikbench.problems.exceptions import ProblemDefinitionError, UnknownFrameError
 
 LengthUnit = Literal["mm", "m"]
@@ -454,10 +455,10 @@ def estimate_reach(model: pin.Model, frames: Sequence[str] = ()) -> float:
     best = 0.0
     for name in names:
         frame = model.frames[model.getFrameId(name)]
-        length = float(np.linalg.norm(frame.placement.translation))
+        length = norm3(frame.placement.translation)
         joint = frame.parentJoint
         while joint > 0:
-            length += float(np.linalg.norm(model.jointPlacements[joint].translation))
+            length += norm3(model.jointPlacements[joint].translation)
             joint = model.parents[joint]
         best = max(best, length)
     return best

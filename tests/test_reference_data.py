@@ -6,11 +6,18 @@ from __future__ import annotations
 import dataclasses
 import gzip
 import json
+import math
+from fractions import Fraction
+from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import pytest
 
 from ikbench.bench.cli.reference_data import default_problems_needing_reference
+from ikbench.problems import DEFAULT_SUITES, build_suite
 from ikbench.problems import reference as reference_module
+from ikbench.problems.arithmetic import norm3
 from ikbench.problems.reference import ReferenceSettings, level_slack, reference_for
 from ikbench.problems.reference_data import (
     DATA_PATH,
@@ -24,6 +31,38 @@ from ikbench.problems.reference_data import (
 @pytest.fixture(scope="module")
 def default_problems():
     return default_problems_needing_reference()
+
+
+REFERENCE_RUN = Path(__file__).resolve().parents[1] / "reports" / "reference" / "results.csv"
+
+
+def test_the_default_suites_are_the_reference_runs_problems_bit_for_bit():
+    """Generated on any CPU, every default problem hashes as in the committed reference run
+    (made on an Intel Xeon): the hash keys the shipped references and pairs rows across
+    machines."""
+    committed = pd.read_csv(REFERENCE_RUN, usecols=["problem_id", "problem_hash"])
+    expected = dict(zip(committed["problem_id"], committed["problem_hash"], strict=True))
+    generated = {p.id: p.content_hash() for s in DEFAULT_SUITES for p in build_suite(s)}
+    assert len(generated) > 1000
+    differ = sorted(i for i, h in generated.items() if expected.get(i) != h)
+    assert not differ, differ[:10]
+
+
+def _vectors(n: int = 200) -> list[list[float]]:
+    rng = np.random.default_rng(0)
+    return rng.uniform(-2.0, 2.0, size=(n, 3)).tolist()
+
+
+def test_the_norm_is_one_fused_multiply_add_chain():
+    assert norm3([3.0, 4.0, 12.0]) == 13.0
+    x, y, z = 0.1, 0.7, 1e-9
+    total = x * x
+    for v in (y, z):  # each step y*y + total rounded once
+        total = float(Fraction(v) ** 2 + Fraction(total))
+    assert norm3([x, y, z]) == math.sqrt(total)
+    # the chain is not the unfused sum (which some BLAS kernels compute) on every vector
+    assert any(norm3(v) != math.sqrt(sum(t * t for t in v)) for v in _vectors())
+    assert norm3(np.array([[1.0], [0.0]])) == 1.0 and norm3([]) == 0.0
 
 
 def test_every_default_problem_needing_a_reference_is_shipped(default_problems):
