@@ -95,7 +95,20 @@ class FailsOnce(KilledOnce):
         return SpringZeta().solve(problem)
 
 
+class MarkedHang(Method):
+    """Leaves a mark (a file named after its process id in ``marks``) when a solve begins,
+    then never returns: a test can wait for solves to be running."""
+
+    name = "test_marked_hang"
+    parameters = {"marks": Parameter("", "directory of the marks")}
+
+    def solve(self, problem: Problem) -> Result:
+        (Path(self.params["marks"]) / str(os.getpid())).touch()
+        time.sleep(3600)
+        return _unchanged(problem)
+
+
 def register() -> None:
     """Register every method of this module (idempotent)."""
-    for cls in (Slow, Hang, Segfault, Exit, KilledOnce, FailsOnce):
+    for cls in (Slow, Hang, Segfault, Exit, KilledOnce, FailsOnce, MarkedHang):
         register_method(cls, origin="tests/scaling_methods.py")

@@ -19,6 +19,7 @@ from pathlib import Path
 import pandas as pd
 
 from ikbench.bench.cli.options import add_plugin_argument, add_selection_arguments
+from ikbench.bench.processes import interrupt_on_stop_signals
 from ikbench.bench.report.page import rebuild_report
 from ikbench.bench.report.paper_tables import (
     alpha_sweep,
@@ -165,7 +166,8 @@ def fill_references(
     references NaN, says why in ``energy_ref_source_l{L}`` and is printed).
 
     Raises:
-        SystemExit: 130 after Ctrl-C; the solves are kept in the store for ``--resume``.
+        SystemExit: 130 after Ctrl-C, SIGTERM or SIGHUP; the solves are kept in the store
+            for ``--resume``.
     """
     if args.no_reference:
         return True
@@ -254,17 +256,23 @@ def write_run_report(args: argparse.Namespace) -> bool:
     The report is built from the CSV just written (as ``ikbench report`` would), so both
     give the same page. A failure here never loses the run: results.csv is kept, and the
     message says how to rebuild the report from it.
+
+    Raises:
+        SystemExit: 130 after Ctrl-C, SIGTERM or SIGHUP (results.csv is kept).
     """
     if args.no_report:
         return True
     out = Path(args.out)
+    rebuild = f"'ikbench report {out / 'results.csv'}'"
     try:
         summary, html = rebuild_report(out / "results.csv", out, max(1, args.workers or 1))
+    except KeyboardInterrupt:
+        print(f"\nikbench: interrupted in the report; rebuild it with {rebuild}", file=sys.stderr)
+        raise SystemExit(130) from None
     except Exception:
         traceback.print_exc()
         print(
-            f"ikbench: error: the report failed; results.csv is kept, rebuild with "
-            f"'ikbench report {out / 'results.csv'}'",
+            f"ikbench: error: the report failed; results.csv is kept, rebuild with {rebuild}",
             file=sys.stderr,
         )
         return False
@@ -300,7 +308,8 @@ def write_outputs(
 
 def main(args: argparse.Namespace) -> int:
     """Exit status 0, 1 when the report or a reference failed (results.csv is kept), 2 on
-    bad input."""
+    bad input, 130 after Ctrl-C, SIGTERM or SIGHUP (every finished solve is kept in the
+    store; the worker processes are stopped)."""
     options = batch_options(args)
     if options.retry_errors and not options.resume:
         raise IkBenchError("--retry-errors needs --resume DIR")
@@ -313,10 +322,11 @@ def main(args: argparse.Namespace) -> int:
         plugins=options.plugins,
     )
     jobs = jobs_of(args)
-    solves, execution = run_batch(jobs, options, executor)
-    references_complete = fill_references(args, solves, executor, execution)
-    if "timing_warning" in execution:
-        print(f"ikbench: warning: {execution['timing_warning']}", file=sys.stderr)
-    suites = list(dict.fromkeys(job.suite for job in jobs))
-    reported = write_outputs(args, solves, suites, execution)
+    with interrupt_on_stop_signals():
+        solves, execution = run_batch(jobs, options, executor)
+        references_complete = fill_references(args, solves, executor, execution)
+        if "timing_warning" in execution:
+            print(f"ikbench: warning: {execution['timing_warning']}", file=sys.stderr)
+        suites = list(dict.fromkeys(job.suite for job in jobs))
+        reported = write_outputs(args, solves, suites, execution)
     return 0 if reported and references_complete else 1

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import json
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import jinja2
 import pandas as pd
 
+from ikbench.bench.processes import process_pool
 from ikbench.bench.report import (
     family_sections,
     paper_sections,
@@ -110,11 +109,6 @@ def _format_fact(value: Any) -> str:
     return str(value)
 
 
-def _pool_context() -> multiprocessing.context.BaseContext:
-    methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-
-
 def build_sections(
     results: pd.DataFrame, metadata: dict[str, Any] | None, source: str, workers: int = 1
 ) -> list[Section]:
@@ -127,7 +121,7 @@ def build_sections(
     head = metadata_section(results, metadata, source)
     if workers <= 1:
         return [VERDICT.build(results), head, *(spec.build(results) for spec in RESULT_SECTIONS)]
-    with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context()) as pool:
+    with process_pool(workers) as pool:
         futures = [pool.submit(spec.build, results) for spec in (VERDICT, *RESULT_SECTIONS)]
         built = [future.result() for future in futures]
         return [built[0], head, *built[1:]]

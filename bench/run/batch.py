@@ -2,23 +2,22 @@
 
 Rows go to ``results.jsonl`` in the output directory as solves finish. ``--resume DIR``
 keeps the rows already there and runs only the jobs whose :func:`bench.store.solve_key` is
-missing. On Ctrl-C (SIGINT) or SIGTERM, ``results.csv`` is written from the store with
-every finished row, and the command exits with status 130.
+missing. On Ctrl-C (SIGINT), SIGTERM or SIGHUP, the workers are stopped, ``results.csv`` is
+written from the store with every finished row, and the command exits with status 130.
 """
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from tqdm.auto import tqdm
 
+from ikbench.bench.processes import interrupt_on_stop_signals
 from ikbench.bench.results import write_results
 from ikbench.bench.run.executors import Executor, SerialExecutor, executor_metadata, make_executor
 from ikbench.bench.run.job import Job, SolveKey, row_key
@@ -53,23 +52,6 @@ class BatchOptions:
     quiet: bool = False
     plugins: Sequence[str] = field(default_factory=tuple)
     retry_errors: bool = False
-
-
-def _sigterm_as_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
-
-
-@contextmanager
-def _interrupt_on_sigterm() -> Iterator[None]:
-    try:
-        previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
-    except ValueError:  # not the main thread
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 PLAIN_PROGRESS_EVERY_S = 10.0
@@ -190,7 +172,7 @@ def run_batch(
     """Run the jobs not yet stored; return every solve of ``jobs`` in job order and metadata.
 
     Raises:
-        SystemExit: 130 after Ctrl-C / SIGTERM, once the finished rows are saved.
+        SystemExit: 130 after Ctrl-C / SIGTERM / SIGHUP, once the finished rows are saved.
     """
     executor = executor or make_executor(
         workers=options.workers,
@@ -205,7 +187,7 @@ def run_batch(
         todo = [job for job, key in zip(jobs, keys, strict=True) if key not in stored]
         start = time.perf_counter()
         try:
-            with _interrupt_on_sigterm():
+            with interrupt_on_stop_signals():
                 new = run_jobs(todo, quiet=options.quiet, executor=executor, store=store)
         except KeyboardInterrupt:
             store.sync()

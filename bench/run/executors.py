@@ -17,16 +17,16 @@ parent's method classes in each worker.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import ExitStack, contextmanager
 from typing import Any, Protocol
 
 import numpy as np
 
+from ikbench.bench import processes
+from ikbench.bench.processes import PARENT_ENV, process_pool
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import Solve, solve_one, unfinished
 from ikbench.bench.run.worker_pool import WorkerPool, WorkerSetup
@@ -52,16 +52,11 @@ class Executor(Protocol):
         ...
 
 
-def _fork_context() -> multiprocessing.context.BaseContext:
-    methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-
-
 def _process_map(fn: Callable[[Any], Any], items: Sequence[Any], workers: int) -> Iterator[Any]:
     if workers <= 1 or len(items) <= 1:
         yield from map(fn, items)
         return
-    with ProcessPoolExecutor(max_workers=workers, mp_context=_fork_context()) as pool:
+    with process_pool(workers) as pool:
         yield from pool.map(fn, items)
 
 
@@ -159,7 +154,12 @@ def chunk_sizes(n_jobs: int, workers: int) -> list[int]:
 @contextmanager
 def local_cluster(workers: int = 2) -> Iterator[Any]:
     """A Dask LocalCluster on 127.0.0.1 only: ``workers`` processes of one thread, no
-    dashboard, retries a task once after a worker death, closed on exit."""
+    dashboard, retries a task once after a worker death, closed on exit.
+
+    Its scheduler and nannies run in this process; each worker process watches this one
+    and ends with it (:func:`ikbench.bench.processes.dask_setup`, a Dask preload loaded
+    from its file, so that a worker starts without importing ikbench).
+    """
     import dask
     from distributed import LocalCluster
 
@@ -175,6 +175,8 @@ def local_cluster(workers: int = 2) -> Iterator[Any]:
             worker_dashboard_address=None,
             death_timeout="30s",
             silence_logs=40,
+            env={PARENT_ENV: str(os.getpid())},
+            preload=[processes.__file__],  # stdlib only: loaded without importing ikbench
         ) as cluster,
     ):
         yield cluster

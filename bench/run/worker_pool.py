@@ -11,23 +11,25 @@ The parent therefore always knows which solve each worker is running, so:
 - a solve that exceeds the time limit is recorded as a ``timeout`` row, its worker is
   killed and replaced, and the run goes on.
 
-Workers ignore SIGINT, so Ctrl-C reaches only the parent, which stops them; a worker whose
-parent dies (even by SIGKILL) exits within half a second.
+Workers ignore SIGINT, so Ctrl-C reaches only the parent, which stops them (SIGTERM and
+SIGHUP too: ``ikbench run`` turns them into the same interrupt). A worker whose parent dies,
+by any signal, ``kill -9`` included, ends at once on Linux and within
+:data:`ikbench.bench.processes.PARENT_POLL_S` elsewhere
+(:func:`ikbench.bench.processes.start_child`).
 """
 
 from __future__ import annotations
 
 import importlib
 import multiprocessing as mp
-import os
 import signal
-import threading
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
+from ikbench.bench.processes import Parent, start_child
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import solve_one, unfinished
 from ikbench.methods import load_plugins, register_method, registered_methods
@@ -93,22 +95,13 @@ def exit_description(exitcode: int | None) -> str:
     return f"exit code {exitcode}"
 
 
-PARENT_POLL_S = 0.5
 RETRY = object()  # a job re-queued after its worker died
 
 
-def _exit_with_parent(parent: int) -> None:
-    """Exit this process as soon as ``parent`` is gone (a worker is re-parented then)."""
-    while os.getppid() == parent:
-        time.sleep(PARENT_POLL_S)
-    os._exit(1)
-
-
-def _worker_main(conn: Connection, setup: WorkerSetup, parent: int) -> None:
+def _worker_main(conn: Connection, setup: WorkerSetup, parent: Parent) -> None:
     """Worker loop: receive (index, job), send (index, row); ``None`` stops it."""
+    start_child(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True).start()
     setup.apply()
     while True:
         try:
@@ -162,7 +155,7 @@ class WorkerPool:
         parent, child = self._context.Pipe()
         process = self._context.Process(
             target=_worker_main,
-            args=(child, self.setup, os.getpid()),
+            args=(child, self.setup, Parent.here()),
             daemon=True,
             name="ikbench-worker",
         )
