@@ -28,6 +28,7 @@ from ikbench.bench.cli.run_record import (
     run_is_complete,
     settle_options,
 )
+from ikbench.bench.processes import interrupt_on_stop_signals
 from ikbench.bench.report.applicable import not_applicable_note
 from ikbench.bench.report.page import rebuild_report
 from ikbench.bench.report.paper_sections import paper_family
@@ -177,7 +178,8 @@ def fill_references(
     references NaN, says why in ``energy_ref_source_l{L}`` and is printed).
 
     Raises:
-        SystemExit: 130 after Ctrl-C; the solves are kept in the store for ``--resume``.
+        SystemExit: 130 after Ctrl-C, SIGTERM or SIGHUP; the solves are kept in the store
+            for ``--resume``.
     """
     if args.no_reference:
         return True
@@ -267,17 +269,23 @@ def write_run_report(args: argparse.Namespace) -> bool:
     The report is built from the CSV just written (as ``ikbench report`` would), so both
     give the same page. A failure here never loses the run: results.csv is kept, and the
     message says how to rebuild the report from it.
+
+    Raises:
+        SystemExit: 130 after Ctrl-C, SIGTERM or SIGHUP (results.csv is kept).
     """
     if args.no_report:
         return True
     out = Path(args.out)
+    rebuild = f"'ikbench report {out / 'results.csv'}'"
     try:
         summary, html = rebuild_report(out / "results.csv", out, max(1, args.workers or 1))
+    except KeyboardInterrupt:
+        print(f"\nikbench: interrupted in the report; rebuild it with {rebuild}", file=sys.stderr)
+        raise SystemExit(130) from None
     except Exception:
         traceback.print_exc()
         print(
-            f"ikbench: error: the report failed; results.csv is kept, rebuild with "
-            f"'ikbench report {out / 'results.csv'}'",
+            f"ikbench: error: the report failed; results.csv is kept, rebuild with {rebuild}",
             file=sys.stderr,
         )
         return False
@@ -315,7 +323,9 @@ def write_outputs(
 
 def main(args: argparse.Namespace) -> int:
     """Exit status 0, 1 when the report or a reference failed (results.csv is kept), 2 on
-    bad input (also a resume whose options change the jobs of the recorded run)."""
+    bad input (also a resume whose options change the jobs of the recorded run), 130 after
+    Ctrl-C, SIGTERM or SIGHUP (every finished solve is kept in the store; the worker
+    processes are stopped)."""
     if args.retry_errors and args.resume is None:
         raise IkBenchError("--retry-errors needs --resume DIR")
     if args.resume is not None:
@@ -336,14 +346,15 @@ def main(args: argparse.Namespace) -> int:
     if run_is_complete(settled, jobs, retry_errors=options.retry_errors):
         print(complete_message(settled, len(jobs)), file=sys.stderr)
         return 0
-    solves, execution = run_batch(jobs, options, executor)
-    if record is not None:
-        execution["selection_id"] = record.selection_id
-    references_complete = fill_references(args, solves, executor, execution)
-    if "timing_warning" in execution:
-        print(f"ikbench: warning: {execution['timing_warning']}", file=sys.stderr)
-    suites = list(dict.fromkeys(job.suite for job in jobs))
-    reported = write_outputs(args, solves, suites, execution)
+    with interrupt_on_stop_signals():
+        solves, execution = run_batch(jobs, options, executor)
+        if record is not None:
+            execution["selection_id"] = record.selection_id
+        references_complete = fill_references(args, solves, executor, execution)
+        if "timing_warning" in execution:
+            print(f"ikbench: warning: {execution['timing_warning']}", file=sys.stderr)
+        suites = list(dict.fromkeys(job.suite for job in jobs))
+        reported = write_outputs(args, solves, suites, execution)
     return 0 if reported and references_complete else 1
 
 
