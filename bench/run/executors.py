@@ -182,6 +182,55 @@ def local_cluster(workers: int = 2) -> Iterator[Any]:
         yield cluster
 
 
+POLL_S = 1.0  # how often a wait for Dask futures looks at the cluster
+NO_WORKER_TIMEOUT_S = 120.0  # a cluster without any worker for this long ends the run
+
+
+class NoDaskWorkerError(ExecutorError):
+    """The Dask cluster has had no worker for :data:`NO_WORKER_TIMEOUT_S` while solves were
+    pending (every worker died and none was restarted): the run stops instead of waiting
+    for ever, keeping the finished solves for ``--resume``."""
+
+
+def _watch_workers(client: Any, since: float | None) -> float | None:
+    """When the cluster was first seen without a worker (None while it has one); raises
+    :class:`NoDaskWorkerError` once that lasts :data:`NO_WORKER_TIMEOUT_S`."""
+    if client.scheduler_info().get("workers"):
+        return None
+    now = time.monotonic()
+    since = now if since is None else since
+    if now - since >= NO_WORKER_TIMEOUT_S:
+        raise NoDaskWorkerError(
+            f"the Dask cluster at {client.scheduler.address} has had no worker for "
+            f"{NO_WORKER_TIMEOUT_S:g} s with solves pending; the finished ones are stored"
+        )
+    return since
+
+
+def finished_futures(client: Any, futures: Sequence[Any]) -> Iterator[Any]:
+    """The futures as they finish (any order), never waiting on a cluster that has lost
+    every worker (:class:`NoDaskWorkerError`)."""
+    from distributed import wait
+
+    pending = set(futures)
+    idle_since: float | None = None
+    while pending:
+        try:
+            done, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            idle_since = _watch_workers(client, idle_since)
+            continue
+        idle_since = None
+        yield from done
+
+
+def result_of(client: Any, future: Any) -> Any:
+    """``future.result()``, never waiting on a cluster that has lost every worker."""
+    for finished in finished_futures(client, [future]):
+        return finished.result()
+    raise AssertionError("unreachable")
+
+
 class DaskExecutor:
     """Solves as tasks on a Dask distributed cluster.
 
@@ -220,7 +269,7 @@ class DaskExecutor:
         return stack.enter_context(Client(cluster))
 
     def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
-        from distributed import KilledWorker, as_completed
+        from distributed import KilledWorker
 
         with ExitStack() as stack:
             client = self._client(stack)
@@ -232,7 +281,7 @@ class DaskExecutor:
                 start += size
             suspects: list[int] = []
             try:
-                for future in as_completed(futures):
+                for future in finished_futures(client, list(futures)):
                     indices = futures[future]
                     try:
                         outcomes = future.result()
@@ -258,7 +307,7 @@ class DaskExecutor:
             futures = client.map(fn, list(items), pure=False)
             try:
                 for future in futures:
-                    yield future.result()
+                    yield result_of(client, future)
             finally:
                 client.cancel(futures)
 
@@ -288,7 +337,7 @@ class DaskExecutor:
 
         future = self._submit(client, index, job, "-alone")
         try:
-            return self._finished(index, job, future.result())
+            return self._finished(index, job, result_of(client, future))
         except KilledWorker as exc:
             message = f"Dask worker died during the solve, also when run alone ({exc})"
         except Exception as exc:
