@@ -4,19 +4,35 @@ Each iteration solves the linearized stack lexicographically (Kanoun, Lamiraux &
 2011; Escande, Mansard & Wieber 2014) as a cascade of small QPs, one per level, each
 solved by a maintained QP solver through ``qpsolvers`` (DAQP by default). With the
 spring-weighted rows ``A_l = W_l J_l``, ``b_l = W_l e_l``
-(:mod:`ikbench.methods.framework.weighted_levels`; ``1/2 ||b_l||^2`` is V_l of Eq. 20),
-level l solves::
+(:mod:`ikbench.methods.framework.weighted_levels`; ``1/2 ||b_l||^2`` is V_l of Eq. 20,
+in the problem's energy unit), level l solves::
 
     min_z  1/2 ||A_l (x_{l-1} + Z_{l-1} z) - b_l||^2 + 1/2 lambda_l^2 ||z||^2
-    s.t.   lower - q <= x_{l-1} + Z_{l-1} z <= upper - q      (joint limits, if any)
-           |x_{l-1} + Z_{l-1} z|_inf <= max_step               (if max_step > 0)
+    s.t.   lo <= x_{l-1} + Z_{l-1} z <= up
 
 then ``x_l = x_{l-1} + Z_{l-1} z*`` and ``Z_l = Z_{l-1} N``, N an orthonormal basis of the
-null space of ``A_l Z_{l-1}`` (SVD, ``scipy.linalg.null_space``). Keeping the higher levels
-on their achieved values ``A_j x = A_j x_j`` is done by this null-space parametrization
-rather than by equality constraints, so rank-deficient levels (e.g. at the singular
-straight-up start) never give the QP solver dependent constraints. ``x_0 = 0``,
-``Z_{-1} = I``; the step is ``dq = gain * x_last``.
+null space of ``A_l Z_{l-1}`` (SVD, ``scipy.linalg.null_space``). x, z and the bounds are
+joint steps (rad, or the joint's unit for prismatic joints).
+
+Slack and feasibility. Level l is a least-squares objective, not an equality: its residual
+``w_l = A_l x - b_l`` is the slack of the standard HQP, and the null-space parametrization
+holds every higher level on its *achieved* value ``A_j x = A_j x_j`` (its optimal slack
+fixed) rather than by equality constraints, so these are consistent by construction and
+rank-deficient levels (e.g. at the singular straight-up start) never give the QP solver
+dependent constraints. The only constraints are the box ``lo <= dq <= up``: the joint
+limits minus q, ``lower - q <= dq <= upper - q`` (the limit policy keeps q within them, so
+it holds dq = 0), intersected with ``|dq|_inf <= max_step`` when ``max_step > 0`` by
+clipping both bounds into ``[-max_step, max_step]``, so the box is never empty even for a
+q0 outside its limits. After each level x is clipped into the box (the solver meets it only
+to its tolerance), so z = 0 is feasible for every level below the top one: no level is
+infeasible. ``x_0 = 0``, ``Z_{-1} = I``; the step is ``dq = gain * x_last``.
+
+Fallback. A solver can still report a feasible level as having no solution (DAQP declares
+infeasibility at near-degenerate vertices, e.g. several joints at their limits whose rows of
+``Z_{l-1}`` are almost dependent), or raise a numerical error. That level then takes
+z = 0: x stays the higher levels' solution ``x_{l-1}`` (feasible, and optimal for every
+level above), its own rows are held at the values that gives them, and the cascade goes on.
+``Result.info["qp_fallbacks"]`` counts these levels, and the result's message reports them.
 
 Damping (the regularization of each level's increment, Escande et al. 2014, Sec. 4.3):
 ``lambda_l^2 = damping_factor * delta`` (``damping_rule="fixed"``), or that plus
@@ -37,6 +53,7 @@ from __future__ import annotations
 
 import numpy as np
 import qpsolvers
+from qpsolvers.exceptions import ProblemError, SolverError
 from scipy.linalg import null_space
 from scipy.sparse import csc_matrix
 
@@ -45,14 +62,9 @@ from ikbench.methods.framework.driver import iterate
 from ikbench.methods.framework.protocol import Method, Parameter
 from ikbench.methods.framework.weighted_levels import WeightedLevels
 from ikbench.problems import Problem, Result, TaskStack
-from ikbench.problems.exceptions import IkBenchError
 
 QP_SOLVERS = ("daqp", "proxqp", "quadprog", "osqp")
 NULL_SPACE_RCOND = 1e-10  # relative singular-value cut-off of the null-space bases
-
-
-class HqpSolverError(IkBenchError, ArithmeticError):
-    """The QP solver found no solution for a level of the hierarchy."""
 
 
 def _box_rows(
@@ -72,6 +84,7 @@ class HqpStep:
 
     Attributes:
         qp_solves: QPs solved so far.
+        qp_fallbacks: Levels so far whose QP the solver did not solve (they took z = 0).
     """
 
     def __init__(self, problem: Problem, stack: TaskStack, params: dict) -> None:
@@ -82,13 +95,35 @@ class HqpStep:
         self.robot = problem.robot
         self.levels = WeightedLevels(stack)
         self.qp_solves = 0
+        self.qp_fallbacks = 0
 
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Step bounds (rad): joint limits minus q, intersected with the max_step box."""
+        """Step bounds ``lo <= dq <= up`` (rad): joint limits minus q, clipped into the
+        max_step box ``[-max_step, max_step]`` if max_step > 0 (never empty: lo <= up)."""
         lo, up = self.robot.step_bounds(q)
         if self.max_step > 0:
-            lo, up = np.maximum(lo, -self.max_step), np.minimum(up, self.max_step)
+            lo, up = (
+                np.clip(lo, -self.max_step, self.max_step),
+                np.clip(up, -self.max_step, self.max_step),
+            )
         return lo, up
+
+    def solve_level(
+        self, P: np.ndarray, c: np.ndarray, G: np.ndarray | None, h: np.ndarray | None
+    ) -> np.ndarray:
+        """``argmin_z 1/2 z^T P z + c^T z  s.t.  G z <= h``, or z = 0 (counted in
+        ``qp_fallbacks``) if the solver finds no solution or fails numerically."""
+        if self.solver == "osqp":  # OSQP takes sparse matrices only
+            P, G = csc_matrix(P), None if G is None else csc_matrix(G)
+        try:
+            z = qpsolvers.solve_qp(P, c, G, h, solver=self.solver)
+        except (ProblemError, SolverError):
+            z = None
+        self.qp_solves += 1
+        if z is None:
+            self.qp_fallbacks += 1
+            return np.zeros(c.shape[0])
+        return z
 
     def __call__(
         self, q: np.ndarray, stack: TaskStack, level_energy: np.ndarray, k: int
@@ -105,13 +140,7 @@ class HqpStep:
             P = AZ.T @ AZ
             P.flat[:: P.shape[0] + 1] += lambda_sq
             c = AZ.T @ (A @ x - b)
-            G, h = _box_rows(Z, x, lo, up)
-            if self.solver == "osqp":  # OSQP takes sparse matrices only
-                P, G = csc_matrix(P), None if G is None else csc_matrix(G)
-            z = qpsolvers.solve_qp(P, c, G, h, solver=self.solver)
-            self.qp_solves += 1
-            if z is None:
-                raise HqpSolverError(f"{self.solver} found no solution at level {level}, k={k}")
+            z = self.solve_level(P, c, *_box_rows(Z, x, lo, up))
             # The solver meets the bounds only to its tolerance; clipping keeps z = 0
             # strictly feasible for the next level, so round-off cannot make it infeasible.
             x = np.clip(x + Z @ z, lo, up)
@@ -149,4 +178,10 @@ class Hqp(Method):
         step = HqpStep(problem, stack, self.params)
         result = iterate(problem, step, stack=stack, info={"damping": step.base_sq})
         result.info["qp_solves"] = step.qp_solves
+        result.info["qp_fallbacks"] = step.qp_fallbacks
+        if step.qp_fallbacks:
+            result.message = (
+                f"{step.qp_fallbacks} of {step.qp_solves} level QPs not solved by "
+                f"{step.solver}; those levels kept the higher levels' step"
+            )
         return result

@@ -2,10 +2,31 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 
-from ikbench.problems import Problem, StoppingRule, Target, get_robot, spring_rules
+from ikbench.problems import (
+    Problem,
+    Robot,
+    StoppingRule,
+    Target,
+    build_paper9,
+    get_robot,
+    spring_rules,
+)
+
+LIMIT_RAD = 0.6
+
+
+def limited_paper9() -> Robot:
+    """paper9 with every joint limited to +-``LIMIT_RAD`` rad."""
+    robot = build_paper9()
+    model = robot.model.copy()
+    model.lowerPositionLimit = np.full(model.nq, -LIMIT_RAD)
+    model.upperPositionLimit = np.full(model.nq, LIMIT_RAD)
+    return dataclasses.replace(robot, name="paper9-limited", model=model, _frame_ids={})
 
 
 def fk(robot_name: str, q: np.ndarray, frame: str) -> pin.SE3:

@@ -6,20 +6,10 @@ import dataclasses
 
 import numpy as np
 import pytest
-from _factories import two_level_problem
+from _factories import LIMIT_RAD, limited_paper9, two_level_problem
 
 from ikbench.methods import Multiplier, Spring, SpringZeta, iterate
-from ikbench.problems import Problem, Robot, TaskStack, build_paper9, evaluate
-
-LIMIT_RAD = 0.6
-
-
-def limited_paper9() -> Robot:
-    robot = build_paper9()
-    model = robot.model.copy()
-    model.lowerPositionLimit = np.full(model.nq, -LIMIT_RAD)
-    model.upperPositionLimit = np.full(model.nq, LIMIT_RAD)
-    return dataclasses.replace(robot, name="paper9-limited", model=model, _frame_ids={})
+from ikbench.problems import Problem, TaskStack, evaluate
 
 
 def limited_problem(seed: int) -> Problem:
