@@ -9,7 +9,9 @@ The parent therefore always knows which solve each worker is running, so:
   a second death is recorded, as an ``error`` row against that solve (a solve that
   succeeds on the retry says so in its message);
 - a solve that exceeds the time limit is recorded as a ``timeout`` row, its worker is
-  killed and replaced, and the run goes on.
+  killed and replaced, and the run goes on. A worker gets its first job once it is set up
+  (plugins loaded, compiled kernels warm), so the limit counts the job, not the start-up
+  of a process on a loaded machine.
 
 Workers ignore SIGINT, so Ctrl-C reaches only the parent, which stops them (SIGTERM and
 SIGHUP too: ``ikbench run`` turns them into the same interrupt). A worker whose parent dies,
@@ -33,6 +35,7 @@ from ikbench.bench.processes import Parent, start_child
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import solve_one, unfinished
 from ikbench.methods import load_plugins, register_method, registered_methods
+from ikbench.methods.framework.warmup import ensure_warm
 from ikbench.problems import Status
 
 
@@ -98,11 +101,18 @@ def exit_description(exitcode: int | None) -> str:
 RETRY = object()  # a job re-queued after its worker died
 
 
+READY = "ready"  # a worker's first message: set up, kernels loaded
+START_TIMEOUT_S = 120.0  # the longest wait for a new worker's READY
+
+
 def _worker_main(conn: Connection, setup: WorkerSetup, parent: Parent) -> None:
-    """Worker loop: receive (index, job), send (index, row); ``None`` stops it."""
+    """Worker loop: set up, send :data:`READY`, then receive (index, job) and send
+    (index, row); ``None`` stops it."""
     start_child(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     setup.apply()
+    ensure_warm()
+    conn.send(READY)
     while True:
         try:
             message = conn.recv()
@@ -112,6 +122,18 @@ def _worker_main(conn: Connection, setup: WorkerSetup, parent: Parent) -> None:
             return
         index, job = message
         conn.send((index, solve_one(job).row))
+
+
+def _await_ready(conn: Connection) -> None:
+    """Wait until a new worker is set up (plugins loaded, compiled kernels warm), so that a
+    job's time limit counts its solve and not the worker's start-up on a loaded machine. A
+    worker that dies or hangs while starting is left to the first job it gets, whose
+    row then says so."""
+    try:
+        if conn.poll(START_TIMEOUT_S):
+            conn.recv()
+    except (EOFError, OSError):
+        pass
 
 
 @dataclass
@@ -161,6 +183,7 @@ class WorkerPool:
         )
         process.start()
         child.close()
+        _await_ready(parent)
         return _Worker(process, parent)
 
     def _stop(self, worker: _Worker, *, kill: bool) -> None:
