@@ -26,7 +26,8 @@ REPO = TESTS_DIR.parent
 GONE_WITHIN_S = 2.0  # the requirement, from the signal to the last descendant's end
 REACH_TIMEOUT_S = 120.0  # for the phase to begin on a loaded, shared machine
 POLL_S = 0.02
-REFERENCE_RUN = ["--suite", "unreachable", "--robot", "panda", "--count", "4"]
+# a seed of no default suite: the references are not shipped, the pass solves them
+REFERENCE_RUN = ["--suite", "unreachable", "--robot", "panda", "--count", "4", "--seed", "8"]
 REFERENCE_RUN += ["--method", "spring_zeta", "--workers", "2"]
 
 
@@ -105,11 +106,13 @@ def solved_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _resume_references(solved: Path, tmp_path: Path) -> tuple[subprocess.Popen, Path]:
-    """A resume of ``solved`` (a copy) with an empty reference cache: no solve is left, so
-    its only child processes are the reference pass's; started once they exist."""
+    """A resume of ``solved`` (a copy) that asks for the references it was run without, with
+    an empty reference cache: no solve is left, so its only child processes are the
+    reference pass's; started once they exist."""
     out = tmp_path / "run"
     shutil.copytree(solved, out)
-    command = _ikbench("run", "--quiet", "--no-report", *REFERENCE_RUN, "--resume", str(out))
+    command = _ikbench("run", "--quiet", "--no-report", *REFERENCE_RUN, "--reference")
+    command += ["--resume", str(out)]
     process = _start(command, _env(tmp_path / "cache"), tmp_path / "logs")
     _wait_for(process, lambda: len(_descendants(process.pid)) >= 2, "reference workers")
     return process, out

@@ -140,6 +140,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="skip the SciPy reference solutions (optimality gap columns stay empty)",
     )
+    parser.add_argument(
+        "--reference",
+        dest="no_reference",
+        action="store_false",
+        help="with --resume: run the reference pass of a run recorded with --no-reference",
+    )
     parser.set_defaults(handler=main, **UNSET_DEFAULTS)
 
 

@@ -178,12 +178,19 @@ def run_is_complete(settled: Settled, jobs: Sequence[Job], *, retry_errors: bool
     out, record = settled.resume, settled.record
     if out is None or record is None or not _finished(out, record):
         return False
+    if record.options.get("no_reference") and _asks_for_references(settled):
+        return False  # a run made with --no-reference, resumed with --reference
     stored = {
         row_key(row)
         for row in read_rows(out / STORE_NAME)
         if not (retry_errors and row.get("status") == Status.ERROR)
     }
     return all(job.key in stored for job in jobs)
+
+
+def _asks_for_references(settled: Settled) -> bool:
+    """Whether the resume's ``--reference`` overrides a recorded ``--no-reference``."""
+    return any(change.flag == "--no-reference" for change in settled.row_changes)
 
 
 def _finished(out: Path, record: RunRecord) -> bool:
