@@ -37,6 +37,7 @@ Linux), whatever the working directory; one file per content hash and solver set
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -503,6 +504,41 @@ class BestKnown:
     level_energy: tuple[float | None, ...]
     source: tuple[str, ...]
     polished: int
+    cached: bool = False  # read from the cache: nothing was polished this time
+
+
+def _best_known_path(
+    problem: Problem, finals: Sequence[tuple[str, np.ndarray]], settings: ReferenceSettings
+) -> Path:
+    """Cache file of the best known optima of ``problem`` given exactly these finals."""
+    digest = hashlib.sha256()
+    for label, q in finals:
+        digest.update(label.encode())
+        digest.update(np.asarray(q, dtype=float).tobytes())
+    name = f"best-{problem.content_hash()}-{settings.tag}-{digest.hexdigest()[:16]}.json"
+    return cache_dir() / name
+
+
+def _read_best_known(path: Path, n_levels: int) -> BestKnown | None:
+    try:
+        data = json.loads(path.read_text())
+        energy = tuple(None if v is None else float(v) for v in data["level_energy"])
+        source = tuple(str(v) for v in data["source"])
+        polished = int(data["polished"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if len(energy) != n_levels or len(source) != n_levels:
+        return None
+    return BestKnown(energy, source, polished, cached=True)
+
+
+def _write_best_known(path: Path, best: BestKnown) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    record = {"level_energy": list(best.level_energy), "source": list(best.source)}
+    record["polished"] = best.polished
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(record))
+    tmp.replace(path)
 
 
 def _distinct(finals: Sequence[tuple[str, np.ndarray]]) -> list[tuple[str, np.ndarray]]:
@@ -535,7 +571,9 @@ def best_known(
     *,
     use_cache: bool = True,
 ) -> BestKnown:
-    """The best known optimum of each level of ``problem`` (see :class:`BestKnown`).
+    """The best known optimum of each level of ``problem`` (see :class:`BestKnown`), from
+    the cache when the same finals (labels and bits) were polished before: a repeated run
+    on one machine polishes nothing again.
 
     Level by level, each final configuration (label, q) is polished by the reference solver
     on that level under the optima found so far (SLSQP; least squares on level 0), and
@@ -549,12 +587,31 @@ def best_known(
         finals: Labelled final configurations (q, rad) of verified solves.
         settings: Reference solver settings (the SciPy part is cached, as
             :func:`reference_for`).
-        use_cache: Read and write the SciPy reference's cache.
+        use_cache: Read and write the SciPy reference's cache and this result's.
     """
     settings = settings or ReferenceSettings()
     known = problem.reference_level_energy or (None,) * problem.n_levels
     if not needs_reference(problem):
         return BestKnown(tuple(known), (KNOWN_SOURCE,) * problem.n_levels, 0)
+    if not use_cache:
+        return _polished_best_known(problem, finals, settings, use_cache=False)
+    path = _best_known_path(problem, finals, settings)
+    if (cached := _read_best_known(path, problem.n_levels)) is not None:
+        return cached
+    best = _polished_best_known(problem, finals, settings, use_cache=True)
+    _write_best_known(path, best)
+    return best
+
+
+def _polished_best_known(
+    problem: Problem,
+    finals: Sequence[tuple[str, np.ndarray]],
+    settings: ReferenceSettings,
+    *,
+    use_cache: bool,
+) -> BestKnown:
+    """:func:`best_known` computed: the SciPy reference and every final polished."""
+    known = problem.reference_level_energy or (None,) * problem.n_levels
     scipy = reference_for(problem, settings, use_cache=use_cache).level_energy
     energies = _Energies(problem)
     robot = problem.robot

@@ -204,3 +204,23 @@ def test_a_failed_reference_keeps_the_rows_names_the_cause_and_fails_the_run(tmp
     assert rows["energy_ref_source_l1"].iloc[0] == "failed: ValueError: solver exploded"
     meta = json.loads((out / "run.json").read_text())
     assert meta["reference_failures"] == ["conflict/paper9/000: ValueError: solver exploded"]
+
+
+def test_best_known_of_the_same_finals_is_read_from_the_cache(monkeypatch):
+    problem = generate("conflict", 4, seed=0)[1]  # paper9-planar
+    finals = [("a", np.array(problem.q0)), ("b", np.array(problem.q0) + 0.1)]
+    first = reference_module.best_known(problem, finals, CHEAP)
+    assert not first.cached and first.polished == 2
+
+    def no_polish(*args, **kwargs):
+        raise AssertionError("polished again")
+
+    monkeypatch.setattr(reference_module, "_polished_best_known", no_polish)
+    again = reference_module.best_known(problem, finals, CHEAP)
+    assert again.cached and again.level_energy == first.level_energy
+    assert again.source == first.source
+    moved = [("a", finals[0][1]), ("b", finals[1][1] + 1e-12)]  # other bits: polished anew
+    with pytest.raises(AssertionError, match="polished again"):
+        reference_module.best_known(problem, moved, CHEAP)
+    with pytest.raises(AssertionError, match="polished again"):
+        reference_module.best_known(problem, finals, CHEAP, use_cache=False)

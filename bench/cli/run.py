@@ -202,9 +202,10 @@ def fill_references(
     if done.problems and not args.quiet:
         share = execution["reference_share_of_wall"]
         print(
-            f"references: {done.problems} problems, {done.polished} verified finals polished, "
-            f"{done.wall_time_s:.1f} s ({100 * share:.0f} % of the run's wall time; SciPy "
-            f"part cached under {cache_dir()})",
+            f"references: {done.problems} problems ({done.cached} from the cache), "
+            f"{done.polished} verified finals polished, {done.wall_time_s:.1f} s "
+            f"({100 * share:.0f} % of the run's wall time; the default suites' SciPy "
+            f"references ship with ikbench, others are cached under {cache_dir()})",
             file=sys.stderr,
         )
     for failure in done.failed:

@@ -44,14 +44,16 @@ class ReferenceTask:
 
 @dataclass(frozen=True)
 class ReferencePass:
-    """What the reference pass did: problems solved, finals polished, wall time (s), and
-    verified rows whose gap is negative beyond the slack (defects of the reference)."""
+    """What the reference pass did: problems solved, finals polished, wall time (s),
+    verified rows whose gap is negative beyond the slack (defects of the reference), and
+    the problems whose result the cache held (the same finals polished by an earlier run)."""
 
     problems: int
     polished: int
     wall_time_s: float
     negative_gaps: int
     failed: tuple[str, ...] = ()  # "problem id: message" of the references that raised
+    cached: int = 0  # problems whose best known optima were read from the cache
 
     def metadata(self, run_wall_s: float) -> dict[str, Any]:
         """run.json entries, with the pass's share of the run's wall time."""
@@ -59,6 +61,7 @@ class ReferencePass:
         return {
             "reference_problems": self.problems,
             "reference_polished_finals": self.polished,
+            "reference_cached_problems": self.cached,
             "reference_wall_s": round(self.wall_time_s, 3),
             "reference_negative_gaps": self.negative_gaps,
             "reference_share_of_wall": round(self.wall_time_s / total, 4) if total > 0 else 0.0,
@@ -126,16 +129,17 @@ def complete_references(
     by_problem: dict[tuple[str, str], list[Solve]] = {}
     for solve in solves:
         by_problem.setdefault(problem_key(solve), []).append(solve)
-    polished = negative = 0
+    polished = negative = cached = 0
     failed: list[str] = []
     results: Iterator[BestKnown] = executor.map(solve_task, tasks)
     with progress_bar(len(tasks), quiet=quiet, description="references") as bar:
         for task, best in zip(tasks, results, strict=True):
             for solve in by_problem[task.key]:
                 negative += apply_best_known(solve.row, task.problem, best)
-            polished += best.polished
+            polished += 0 if best.cached else best.polished
+            cached += best.cached
             if best.source and best.source[0].startswith(FAILED_PREFIX):
                 failed.append(f"{task.problem.id}: {best.source[0][len(FAILED_PREFIX) :]}")
             bar.update()
     elapsed = time.perf_counter() - start
-    return ReferencePass(len(tasks), polished, elapsed, negative, tuple(failed))
+    return ReferencePass(len(tasks), polished, elapsed, negative, tuple(failed), cached)

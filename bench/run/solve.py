@@ -140,26 +140,35 @@ def refused_solve(job: Job) -> Solve | None:
     return None
 
 
-def solve_once(job: Job) -> Solve:
-    """Solve ``job.solved`` with a fresh method instance, timed around ``solve`` alone;
-    exceptions are recorded, never raised. A problem outside the method's capabilities is a
-    ``not_applicable`` row, not a solve."""
-    refused = refused_solve(job)
+def _timed_solve(job: Job, check_refusal: bool = True) -> tuple[Any, float]:
+    """(outcome, s): a fresh method instance, prepared outside the timer, and its ``solve``
+    timed alone; the outcome is the Result, the exception it raised, or the Solve of a job
+    it cannot take (unless ``check_refusal`` is off) or a method that cannot be built (0 s)."""
+    refused = refused_solve(job) if check_refusal else None
     if refused is not None:
-        return refused
+        return refused, 0.0
     try:
         method = job.variant.create()
         prepare = getattr(method, "prepare", None)
         if callable(prepare):  # outside the timer: robot-only work (Method.prepare)
             prepare(job.solved)
     except Exception as exc:  # a method that cannot even be built is an error row
-        return judge_outcome(job, exc, 0.0)
+        return judge_outcome(job, exc, 0.0), 0.0
     start = time.perf_counter()
     try:
         outcome = method.solve(job.solved)
     except Exception as exc:
         outcome = exc
-    wall = time.perf_counter() - start
+    return outcome, time.perf_counter() - start
+
+
+def solve_once(job: Job) -> Solve:
+    """Solve ``job.solved`` with a fresh method instance, timed around ``solve`` alone;
+    exceptions are recorded, never raised. A problem outside the method's capabilities is a
+    ``not_applicable`` row, not a solve."""
+    outcome, wall = _timed_solve(job)
+    if isinstance(outcome, Solve):
+        return outcome
     solve = judge_outcome(job, outcome, wall)
     solve.row["floor_time_per_iter_s"] = run_floor(job.solved)  # after the timer
     return solve
@@ -193,6 +202,21 @@ def _best(solves: list[Solve]) -> Solve:
     return min(finite, key=lambda s: tuple(s.result.evaluation.level_energy), default=solves[-1])
 
 
+def _time_again(job: Job, first: list[Solve]) -> list[float]:
+    """Solve times (s) of the job's first starts, run once more for timing: the same
+    method set-up and timer as :func:`solve_once`, not judged again (the row is the first
+    run's). A job the method cannot take takes 0 s again (its refusal depends on the
+    problem's structure, not on the start)."""
+    if first[0].row["status"] == Status.NOT_APPLICABLE:
+        return [0.0] * len(first)
+    times = []
+    for attempt in range(len(first)):
+        start = None if attempt == 0 else restart_configuration(job.problem, attempt)
+        started = job if start is None else job.starting_at(start)
+        times.append(_timed_solve(started, check_refusal=False)[1])
+    return times
+
+
 def _starts(job: Job, count: int | None = None) -> list[Solve]:
     """Solves of the job from q0 and then from restarts, until one is verified, the budget
     is spent, the restarts are used up, or ``count`` starts are made."""
@@ -218,16 +242,13 @@ def solve_one(job: Job) -> Solve:
     first = _starts(job)
     if not job.attempts.restarting and job.attempts.repeat <= 1:
         return first[0]
-    runs = [first]
-    total = sum(s.result.wall_time_s for s in first)
-    if job.attempts.repeat > 1 and total < REPEAT_BELOW_S:
-        runs += [_starts(job, len(first)) for _ in range(job.attempts.repeat - 1)]
+    runs = [[s.result.wall_time_s for s in first]]
+    if job.attempts.repeat > 1 and sum(runs[0]) < REPEAT_BELOW_S:
+        runs += [_time_again(job, first) for _ in range(job.attempts.repeat - 1)]
     best = _best(first)
-    totals = [sum(s.result.wall_time_s for s in run) for run in runs]
+    totals = [sum(run) for run in runs]
     success = (
-        [sum(s.result.wall_time_s for s in run[: first.index(best) + 1]) for run in runs]
-        if best.row["verified"]
-        else [math.nan]
+        [sum(run[: first.index(best) + 1]) for run in runs] if best.row["verified"] else [math.nan]
     )
     iterations = sum(s.result.iterations for s in first)
     wall = float(np.median(totals))
