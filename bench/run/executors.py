@@ -173,7 +173,10 @@ def local_cluster(workers: int = 2) -> Iterator[Any]:
             scheduler_port=0,
             dashboard_address=None,
             worker_dashboard_address=None,
-            death_timeout="30s",
+            # how long a nanny waits for the worker it (re)starts: after a crash, a fresh
+            # interpreter on a loaded machine took over 30 s, and the nanny then closed for
+            # good; orphans are not a concern (each worker watches this process)
+            death_timeout="600s",
             silence_logs=40,
             env={PARENT_ENV: str(os.getpid())},
             preload=[processes.__file__],  # stdlib only: loaded without importing ikbench
