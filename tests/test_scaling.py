@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -151,7 +152,10 @@ def _interrupt_after(command: list[str], rows: int, sig: int, out: Path) -> int:
     The run must contain gated solves (``test_gated``) with fewer tickets than it has gated
     jobs, so that it waits at the gate and cannot finish before the signal.
     """
-    process = subprocess.Popen(command, env=ENV, cwd=REPO)
+    # Ctrl-C's default action in the child whatever this process's disposition (an ignored
+    # SIGINT is inherited across exec, and Python then installs no KeyboardInterrupt)
+    restore = functools.partial(signal.signal, signal.SIGINT, signal.SIG_DFL)
+    process = subprocess.Popen(command, env=ENV, cwd=REPO, preexec_fn=restore)
     try:
         _wait_for_rows(process, out / STORE_NAME, rows)
         process.send_signal(sig)
