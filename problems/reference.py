@@ -407,12 +407,16 @@ def _read_cache(path: Path, n_levels: int) -> Reference | None:
     )
 
 
-def _write_cache(path: Path, problem: Problem, reference: Reference) -> None:
+def _write_json(path: Path, record: dict) -> None:
+    """Write ``record`` to ``path`` atomically: concurrent runs never read half a file."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    record = reference_entry(problem, reference)
     tmp = path.with_suffix(f".{os.getpid()}.tmp")
     tmp.write_text(json.dumps(record, indent=1))
-    tmp.replace(path)  # atomic: concurrent runs never read half a file
+    tmp.replace(path)
+
+
+def _write_cache(path: Path, problem: Problem, reference: Reference) -> None:
+    _write_json(path, reference_entry(problem, reference))
 
 
 def _shipped(problem: Problem, settings: ReferenceSettings) -> Reference | None:
@@ -533,12 +537,8 @@ def _read_best_known(path: Path, n_levels: int) -> BestKnown | None:
 
 
 def _write_best_known(path: Path, best: BestKnown) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
     record = {"level_energy": list(best.level_energy), "source": list(best.source)}
-    record["polished"] = best.polished
-    tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(record))
-    tmp.replace(path)
+    _write_json(path, {**record, "polished": best.polished})
 
 
 def _distinct(finals: Sequence[tuple[str, np.ndarray]]) -> list[tuple[str, np.ndarray]]:
