@@ -17,12 +17,13 @@ from ikbench.problems.exceptions import (
     UnknownSuiteError,
 )
 from ikbench.problems.families import FAMILIES, generate, get_family
+from ikbench.problems.family import Family, TaskSpec
 from ikbench.problems.files import ProblemFileError, dump_problems, load_problems
-from ikbench.problems.generation import Family, TaskSpec
 from ikbench.problems.kinematics import TaskStack
 from ikbench.problems.paper import paper_problems, singular_test_optimum_v1
 from ikbench.problems.problem import Problem
-from ikbench.problems.reference import ReferenceSettings, with_reference
+from ikbench.problems.reference_cache import with_reference
+from ikbench.problems.reference_solver import ReferenceSettings
 from ikbench.problems.result import Result, Status
 from ikbench.problems.robot import Robot
 from ikbench.problems.robot_data import example_robot_data_dir, example_robot_urdf

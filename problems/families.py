@@ -13,9 +13,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from ikbench.problems.catalog import CatalogRobot
-from ikbench.problems.generation import Draw, Family, TaskSpec, random_configuration
+from ikbench.problems.family import Draw, Family, TaskSpec
 from ikbench.problems.problem import Problem
 from ikbench.problems.robot import Robot
+from ikbench.problems.sampling import random_configuration
 
 POSE_AND_MID_DOF = 9  # a full tool pose (6) plus a mid-frame position (3)
 

@@ -5,7 +5,7 @@ construction costs minutes of SciPy (about 500 s on two cores), which a first ru
 otherwise pay before it can show a page. ``make reference`` solves them once
 (``ikbench reference-data``) and writes them here, gzipped JSON keyed by problem content
 hash, for the reference solver's settings tag (its algorithm version, starts and iteration
-cap); :func:`ikbench.problems.reference.reference_for` reads this file before solving. An
+cap); :func:`ikbench.problems.reference_cache.reference_for` reads this file before solving. An
 entry is used only when both the content hash and the tag match, so a changed problem
 generator or reference algorithm falls back to solving (and the test that every default
 problem has an entry fails until the data are rebuilt).

@@ -3,13 +3,8 @@ limits are kept."""
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import pickle
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -20,6 +15,8 @@ import pinocchio as pin
 
 from ikbench.problems.arithmetic import norm3
 from ikbench.problems.exceptions import ProblemDefinitionError, UnknownFrameError
+from ikbench.problems.pickled_once import PickledOnce
+from ikbench.problems.urdf import add_frame, lock_joints, parse_urdf
 
 LengthUnit = Literal["mm", "m"]
 MM_PER_UNIT: dict[str, float] = {"mm": 1.0, "m": 1000.0}
@@ -69,13 +66,15 @@ class JointBounds:
 
 
 @dataclass(frozen=True, eq=False)
-class Robot:
+class Robot(PickledOnce):
     """A kinematic chain or tree; its configurations may live on a manifold.
 
     Revolute and prismatic joints have one coordinate each; a continuous joint has two
     (cos, sin) and a free flyer seven (position, unit quaternion), for one and six degrees of
     freedom. Configurations q have ``nq`` entries, steps and Jacobian columns ``nv``; a step is
     applied with ``pin.integrate`` (plain addition on robots that are vector spaces).
+    A robot pickles once and restores once per process (:class:`PickledOnce`); its URDF
+    models are built by :mod:`ikbench.problems.urdf`.
 
     Attributes:
         name: Short identifier, e.g. ``paper9`` or ``panda``.
@@ -104,20 +103,6 @@ class Robot:
     extra_frames: tuple[ExtraFrame, ...] = ()
     wrap_joints: tuple[str, ...] = ()
     _frame_ids: dict[str, int] = field(default_factory=dict, repr=False)
-
-    def __reduce__(self) -> tuple:
-        """Pickle once, restore once per process (:func:`_restore_robot`): jobs sent to
-        workers each carry their problem's robot, and without this every job would pay the
-        model's serialisation and, in the worker, a fresh Robot whose per-robot caches (the
-        libraries' chains, compiled templates) start empty."""
-        pickled = self.__dict__.get("_pickled")
-        if pickled is None:
-            state = {k: v for k, v in self.__dict__.items() if k != "_pickled"}
-            payload = pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
-            pickled = (hashlib.sha256(payload).hexdigest(), payload)
-            object.__setattr__(self, "_pickled", pickled)
-            _RESTORED.setdefault(pickled[0], self)  # forked workers inherit it restored
-        return (_restore_robot, pickled)
 
     def __post_init__(self) -> None:
         if self.length_unit not in MM_PER_UNIT:
@@ -324,12 +309,12 @@ class Robot:
         path = Path(path)
         if not path.is_file():
             raise ProblemDefinitionError("robot.urdf", f"no such file: {path}")
-        model = _parse_urdf(path, floating_base)
+        model = parse_urdf(path, floating_base)
         locked = dict(locked_joints) if isinstance(locked_joints, Mapping) else {}
         locked |= {j: None for j in locked_joints if j not in locked}
-        model = _lock(model, locked)
+        model = lock_joints(model, locked)
         for extra in extra_frames:
-            _add_frame(model, extra)
+            add_frame(model, extra.name, extra.parent, extra.translation, extra.rotation)
         names = [f.name for f in model.frames]
         for frame in frames:
             if frame not in names:
@@ -356,92 +341,6 @@ _REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevolute
 def _is_revolute(joint: pin.JointModel) -> bool:
     """Whether a one-coordinate joint rotates (revolute, aligned or not)."""
     return joint.shortname() in _REVOLUTE
-
-
-@contextmanager
-def _stderr_captured():
-    """Collect what C++ code writes to file descriptor 2 (urdfdom's parser messages)."""
-    with tempfile.TemporaryFile() as sink:
-        saved = os.dup(2)
-        os.dup2(sink.fileno(), 2)
-        lines: list[str] = []
-        try:
-            yield lines
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            sink.seek(0)
-            lines += sink.read().decode(errors="replace").splitlines()
-
-
-def _parse_urdf(path: Path, floating_base: bool = False) -> pin.Model:
-    with _stderr_captured() as messages:
-        try:
-            if floating_base:
-                return pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
-            return pin.buildModelFromUrdf(str(path))
-        except (ValueError, RuntimeError) as exc:
-            failure = exc
-    reasons = [m.split("Error:", 1)[1].strip() for m in messages if "Error:" in m]
-    reason = "; ".join(reasons) or str(failure)
-    raise ProblemDefinitionError("robot.urdf", f"{path} is not a valid URDF: {reason}")
-
-
-def _lock(model: pin.Model, locked: Mapping[str, float | None]) -> pin.Model:
-    """``model`` with the ``locked`` joints frozen (a reduced model)."""
-    if not locked:
-        return model
-    missing = [j for j in locked if not model.existJointName(j)]
-    if missing:
-        joints = ", ".join(model.names[1:])
-        raise ProblemDefinitionError(
-            "robot.locked_joints", f"unknown joints {missing}; joints: {joints}"
-        )
-    q = pin.neutral(model)
-    step = np.zeros(model.nv)
-    for joint, value in locked.items():
-        if value is not None:
-            jmodel = model.joints[model.getJointId(joint)]
-            if jmodel.nv != 1:
-                raise ProblemDefinitionError(
-                    "robot.locked_joints",
-                    f"{joint!r} has {jmodel.nv} degrees of freedom; lock it at neutral",
-                )
-            step[jmodel.idx_v] = value
-    q = pin.integrate(model, q, step)
-    return pin.buildReducedModel(model, [model.getJointId(j) for j in locked], q)
-
-
-_RESTORED: dict[str, Robot] = {}  # this process's robots restored from a pickle, by digest
-
-
-def _restore_robot(digest: str, payload: bytes) -> Robot:
-    """The robot of a pickle: the one already restored in this process from the same bytes,
-    else a new one (robots are immutable, so sharing them is safe)."""
-    robot = _RESTORED.get(digest)
-    if robot is None:
-        robot = object.__new__(Robot)
-        robot.__dict__.update(pickle.loads(payload))
-        object.__setattr__(robot, "_pickled", (digest, payload))
-        _RESTORED[digest] = robot
-    return robot
-
-
-def _add_frame(model: pin.Model, extra: ExtraFrame) -> None:
-    if model.existFrame(extra.name):
-        raise ProblemDefinitionError("robot.extra_frames", f"a frame {extra.name!r} exists")
-    if not model.existFrame(extra.parent):
-        raise UnknownFrameError(
-            "robot.extra_frames", f"{extra.name!r}: no parent frame {extra.parent!r}"
-        )
-    parent_id = model.getFrameId(extra.parent)
-    parent = model.frames[parent_id]
-    rotation = np.eye(3) if extra.rotation is None else np.array(extra.rotation, dtype=float)
-    offset = pin.SE3(rotation, np.array(extra.translation, dtype=float))
-    frame = pin.Frame(
-        extra.name, parent.parentJoint, parent_id, parent.placement * offset, pin.FrameType.OP_FRAME
-    )
-    model.addFrame(frame)
 
 
 def estimate_reach(model: pin.Model, frames: Sequence[str] = ()) -> float:

@@ -10,7 +10,7 @@ import numpy as np
 from ikbench.methods import Method, SpringZeta, register_method
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.problems import Problem, Result, Status
-from ikbench.problems.generation import mid_configuration
+from ikbench.problems.sampling import mid_configuration
 
 
 class FailsFromMid(Method):

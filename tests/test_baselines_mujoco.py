@@ -9,7 +9,7 @@ import pytest
 
 from ikbench.methods.framework.mujoco_model import MujocoConversionError, mujoco_robot
 from ikbench.problems import ROBOTS, Robot, build_paper9, example_robot_urdf, get_robot
-from ikbench.problems.generation import random_configuration
+from ikbench.problems.sampling import random_configuration
 
 TOL = 1e-9
 N_CONFIGURATIONS = 5

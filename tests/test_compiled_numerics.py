@@ -49,8 +49,8 @@ from ikbench import Problem, Robot, Target, spring_rules
 from ikbench.bench.measure.benchmarks import suite_sample
 from ikbench.methods import parse_method_spec
 from ikbench.problems import FAMILIES, TaskStack, example_robot_urdf, paper_problems
-from ikbench.problems.generation import frame_poses, random_configuration
 from ikbench.problems.robot import ExtraFrame
+from ikbench.problems.sampling import frame_poses, random_configuration
 
 TOLERANCE = 1e-10  # rad, whole solves
 SHORT_TOLERANCE = 1e-11  # rad, short solves

@@ -24,7 +24,7 @@ from ikbench.bench.run import metadata
 from ikbench.bench.run.plan import Selection
 from ikbench.bench.run.store import STORE_NAME, read_rows
 from ikbench.problems import dump_problems, paper_problems
-from ikbench.problems.reference import cache_dir
+from ikbench.problems.reference_cache import cache_dir
 
 TESTS_DIR = Path(__file__).parent
 REPO = TESTS_DIR.parent

@@ -22,9 +22,9 @@ from ikbench.problems import (
     get_robot,
     load_problems,
 )
-from ikbench.problems.generation import frame_poses, random_configuration
-from ikbench.problems.reference import ReferenceSettings, solve_reference
+from ikbench.problems.reference_solver import ReferenceSettings, solve_reference
 from ikbench.problems.robot import ExtraFrame
+from ikbench.problems.sampling import frame_poses, random_configuration
 
 KINOVA = example_robot_urdf("kinova_description/robots/kinova.urdf")
 TOOL = "j2s6s200_end_effector"

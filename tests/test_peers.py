@@ -34,8 +34,8 @@ from ikbench.problems import (
     get_robot,
     paper_problems,
 )
-from ikbench.problems.generation import random_configuration
 from ikbench.problems.robot_data import example_robot_urdf
+from ikbench.problems.sampling import random_configuration
 
 FK_TOL = 1e-9  # m and rad
 SINGLE_POSE_METHODS = ("rtb_lm", "rtb_nr", "rtb_gn", "tracik")

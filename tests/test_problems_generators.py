@@ -16,11 +16,8 @@ from ikbench.problems import (
     get_robot,
 )
 from ikbench.problems.bounds import frame_distance_bound, frame_reach_bound
-from ikbench.problems.generation import (
-    CONFLICT_MARGIN,
-    random_configuration,
-    sampling_bounds,
-)
+from ikbench.problems.family import CONFLICT_MARGIN
+from ikbench.problems.sampling import random_configuration, sampling_bounds
 from ikbench.problems.springs import spring_rules
 from ikbench.problems.stopping import POSITION_TOL_MM
 

@@ -11,17 +11,18 @@ import pytest
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import solve_one
 from ikbench.methods.framework.registry import parse_method_spec
-from ikbench.problems import ReferenceSettings, evaluate, generate, paper_problems
-from ikbench.problems import reference as reference_module
+from ikbench.problems import ReferenceSettings, evaluate, generate, paper_problems, reference_cache
+from ikbench.problems import best_known as best_known_module
 from ikbench.problems.bounds import frame_distance_bound, frame_reach_bound
-from ikbench.problems.reference import _Energies, reference_for, solve_reference, with_reference
+from ikbench.problems.reference_cache import reference_for, with_reference
+from ikbench.problems.reference_solver import LevelEnergies, level_slack, solve_reference
 
 CHEAP = ReferenceSettings(n_starts=2, max_iter=200)
 
 
 def test_energy_gradients_match_finite_differences():
     problem = generate("multilevel", 3, seed=4)[2]  # panda: position and full-pose targets
-    energies = _Energies(problem)
+    energies = LevelEnergies(problem)
     q = np.array(problem.q0) + 0.05
     h = 1e-7
     for level in range(problem.n_levels):
@@ -79,7 +80,7 @@ def test_references_are_cached_and_known_entries_kept(tmp_path, monkeypatch):
     def fail(*args, **kwargs):
         raise AssertionError("the cache was not used")
 
-    monkeypatch.setattr(reference_module, "solve_reference", fail)
+    monkeypatch.setattr(reference_cache, "solve_reference", fail)
     assert reference_for(singular, CHEAP).level_energy == first.level_energy
     attached = with_reference(singular, CHEAP)
     assert attached.reference_level_energy[0] == singular.reference_level_energy[0]
@@ -110,9 +111,9 @@ def test_best_known_keeps_a_polished_final_below_a_weak_reference(tmp_path, monk
     weak = dataclasses.replace(
         honest, level_energy=(0.0, 10 * honest.level_energy[1])
     )  # as if the SciPy solve had missed the optimum by a factor of 10
-    monkeypatch.setattr(reference_module, "reference_for", lambda *a, **k: weak)
+    monkeypatch.setattr(best_known_module, "reference_for", lambda *a, **k: weak)
     final = _verified_final(problem, "hqp")
-    best = reference_module.best_known(problem, [("hqp", final), ("copy", final)], CHEAP)
+    best = best_known_module.best_known(problem, [("hqp", final), ("copy", final)], CHEAP)
     assert best.source == ("known", "polished:hqp") and best.polished == 1  # copies once
     assert best.level_energy[0] == 0.0
     assert best.level_energy[1] < weak.level_energy[1]
@@ -128,8 +129,8 @@ def test_best_known_never_above_the_reference_and_free_where_known(monkeypatch):
     def fail(*args, **kwargs):
         raise AssertionError("a reference was solved where the optimum is known")
 
-    monkeypatch.setattr(reference_module, "reference_for", fail)
-    best = reference_module.best_known(problem, [("x", np.array(problem.q0))])
+    monkeypatch.setattr(best_known_module, "reference_for", fail)
+    best = best_known_module.best_known(problem, [("x", np.array(problem.q0))])
     assert best.source == ("known",) * problem.n_levels and best.polished == 0
 
 
@@ -137,10 +138,10 @@ def test_reference_holds_satisfiable_levels_exactly_on_a_planar_robot():
     problem = next(p for p in generate("multilevel", 10, seed=0) if p.robot.name == "paper9-planar")
     assert problem.reference_level_energy[:2] == (0.0, 0.0)  # levels 0 and 1 by construction
     reference = solve_reference(problem, CHEAP)
-    energies = _Energies(problem)
+    energies = LevelEnergies(problem)
     x = problem.robot.coordinates(reference.q)
     for level in (0, 1):  # residual equalities, with the out-of-plane rows left out
-        slack = reference_module.level_slack(problem, level, 0.0)
+        slack = level_slack(problem, level, 0.0)
         assert energies.energy(x, level) <= 2 * slack
     assert energies.energy(x, 2) == pytest.approx(reference.level_energy[2], rel=1e-9)
 
@@ -161,7 +162,7 @@ def test_a_run_fills_the_best_known_reference_and_flags_negative_gaps(tmp_path, 
     for _, row in rows.iterrows():
         gap = row["energy_l1"] - row["energy_ref_l1"]
         assert row["energy_gap_l1"] == pytest.approx(gap)
-        slack = reference_module.level_slack(problems[row["problem_id"]], 1, row["energy_ref_l1"])
+        slack = level_slack(problems[row["problem_id"]], 1, row["energy_ref_l1"])
         assert row["negative_gap"] == (bool(row["verified"]) and gap < -2 * slack)
     meta = json.loads((out / "run.json").read_text())
     assert meta["reference_problems"] == 2 and 0 < meta["reference_share_of_wall"] < 1
@@ -182,7 +183,7 @@ def test_best_known_takes_a_final_a_hair_outside_the_limits(tmp_path, monkeypatc
     final = np.array(problem.robot.upper_limits, dtype=float)
     final[0] += 1e-9
     assert evaluate(problem, final).limit_violation == pytest.approx(1e-9)
-    best = reference_module.best_known(problem, [("edge", final)], CHEAP)
+    best = best_known_module.best_known(problem, [("edge", final)], CHEAP)
     assert best.polished == 1 and best.level_energy[1] is not None
 
 
@@ -209,18 +210,18 @@ def test_a_failed_reference_keeps_the_rows_names_the_cause_and_fails_the_run(tmp
 def test_best_known_of_the_same_finals_is_read_from_the_cache(monkeypatch):
     problem = generate("conflict", 4, seed=0)[1]  # paper9-planar
     finals = [("a", np.array(problem.q0)), ("b", np.array(problem.q0) + 0.1)]
-    first = reference_module.best_known(problem, finals, CHEAP)
+    first = best_known_module.best_known(problem, finals, CHEAP)
     assert not first.cached and first.polished == 2
 
     def no_polish(*args, **kwargs):
         raise AssertionError("polished again")
 
-    monkeypatch.setattr(reference_module, "_polished_best_known", no_polish)
-    again = reference_module.best_known(problem, finals, CHEAP)
+    monkeypatch.setattr(best_known_module, "_polished_best_known", no_polish)
+    again = best_known_module.best_known(problem, finals, CHEAP)
     assert again.cached and again.level_energy == first.level_energy
     assert again.source == first.source
     moved = [("a", finals[0][1]), ("b", finals[1][1] + 1e-12)]  # other bits: polished anew
     with pytest.raises(AssertionError, match="polished again"):
-        reference_module.best_known(problem, moved, CHEAP)
+        best_known_module.best_known(problem, moved, CHEAP)
     with pytest.raises(AssertionError, match="polished again"):
-        reference_module.best_known(problem, finals, CHEAP, use_cache=False)
+        best_known_module.best_known(problem, finals, CHEAP, use_cache=False)

@@ -21,7 +21,7 @@ from ikbench.bench.run.rows import tolerance_checks
 from ikbench.bench.run.solve import MAX_STARTS, restart_configuration, solve_one
 from ikbench.methods import parse_method_spec
 from ikbench.problems import ROBOTS, Status, build_suite, evaluate, get_family
-from ikbench.problems.generation import mid_configuration
+from ikbench.problems.sampling import mid_configuration
 from ikbench.problems.stopping import TRACIK_AXIS_TOL, StoppingRule
 from ikbench.problems.suites import SIZES
 

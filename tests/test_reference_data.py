@@ -15,10 +15,9 @@ import pandas as pd
 import pytest
 
 from ikbench.bench.cli.reference_data import default_problems_needing_reference
-from ikbench.problems import DEFAULT_SUITES, build_suite
-from ikbench.problems import reference as reference_module
+from ikbench.problems import DEFAULT_SUITES, build_suite, reference_cache
 from ikbench.problems.arithmetic import norm3
-from ikbench.problems.reference import ReferenceSettings, level_slack, reference_for
+from ikbench.problems.reference_cache import reference_for
 from ikbench.problems.reference_data import (
     DATA_PATH,
     ReferenceDataError,
@@ -26,6 +25,7 @@ from ikbench.problems.reference_data import (
     shipped_hashes,
     write_reference_data,
 )
+from ikbench.problems.reference_solver import ReferenceSettings, level_slack
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +77,7 @@ def test_a_shipped_reference_is_read_without_solving(default_problems, monkeypat
     def no_solve(*args, **kwargs):
         raise AssertionError("solved although the reference is shipped")
 
-    monkeypatch.setattr(reference_module, "solve_reference", no_solve)
+    monkeypatch.setattr(reference_cache, "solve_reference", no_solve)
     problem = default_problems[0]
     entry = shipped_entry(problem.content_hash(), ReferenceSettings().tag, problem.n_levels)
     assert reference_for(problem, use_cache=False).level_energy == tuple(entry["level_energy"])

@@ -18,13 +18,9 @@ from ikbench.bench.run.batch import progress_bar
 from ikbench.bench.run.executors import make_executor
 from ikbench.bench.run.metadata import cpu_model
 from ikbench.problems import DEFAULT_SUITES, Problem, build_suite
-from ikbench.problems.reference import (
-    ReferenceSettings,
-    needs_reference,
-    reference_entry,
-    reference_for,
-)
+from ikbench.problems.reference_cache import reference_entry, reference_for
 from ikbench.problems.reference_data import DATA_PATH, write_reference_data
+from ikbench.problems.reference_solver import ReferenceSettings, needs_reference
 
 SHIPPED_SIZES = ("quick", "standard")
 

@@ -51,7 +51,7 @@ from ikbench.bench.run.solve import Solve
 from ikbench.bench.run.store import ResultStore
 from ikbench.problems import DEFAULT_SUITES
 from ikbench.problems.exceptions import IkBenchError
-from ikbench.problems.reference import cache_dir
+from ikbench.problems.reference_cache import cache_dir
 from ikbench.problems.suites import DEFAULT_SIZE
 
 DEFAULT_OUT = Path("reports/latest")

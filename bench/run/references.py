@@ -2,14 +2,14 @@
 
 A problem whose optimum is known (reachable and pose targets: zero; the paper's analytic
 V1*) costs nothing. For every other problem, one task on the run's executor solves the
-SciPy reference (:func:`ikbench.problems.reference.solve_reference`, cached) and polishes
-every verified final configuration of the run with it
-(:func:`ikbench.problems.reference.best_known`); the rows then get ``energy_ref_l{L}``,
+SciPy reference (:func:`ikbench.problems.reference_solver.solve_reference`, cached) and
+polishes every verified final configuration of the run with it
+(:func:`ikbench.problems.best_known.best_known`); the rows then get ``energy_ref_l{L}``,
 ``energy_gap_l{L}`` and ``energy_ref_source_l{L}`` (which gave the best known value).
 
 A verified row's gap below minus twice the level's slack (the slack under which the reference
-solver holds higher levels, :func:`ikbench.problems.reference.level_slack`) is a defect of the
-reference (a method reached lower than the best known solution while meeting the higher
+solver holds higher levels, :func:`ikbench.problems.reference_solver.level_slack`) is a defect
+of the reference (a method reached lower than the best known solution while meeting the higher
 levels to its own tolerance), counted in :class:`ReferencePass` and flagged in the report,
 never read as a method beating the optimum.
 """
@@ -29,7 +29,8 @@ from ikbench.bench.run.batch import progress_bar
 from ikbench.bench.run.executors import Executor
 from ikbench.bench.run.solve import Solve
 from ikbench.problems import Problem
-from ikbench.problems.reference import BestKnown, best_known, level_slack, needs_reference
+from ikbench.problems.best_known import BestKnown, best_known
+from ikbench.problems.reference_solver import level_slack, needs_reference
 
 
 @dataclass(frozen=True)

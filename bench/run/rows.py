@@ -20,7 +20,7 @@ from ikbench.bench.run.job import Job
 from ikbench.bench.run.metadata import environment
 from ikbench.methods import UnknownMethodError
 from ikbench.problems import Evaluation, Problem, Result
-from ikbench.problems.reference import KNOWN_SOURCE
+from ikbench.problems.best_known import KNOWN_SOURCE
 from ikbench.problems.stopping import ORIENTATION_TOL_DEG, POSITION_TOL_MM, TRACIK_AXIS_TOL
 
 

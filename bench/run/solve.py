@@ -21,7 +21,7 @@ from ikbench.bench.run.rows import attempt_columns, build_row
 from ikbench.methods import UnknownMethodError, get_method_class, method_origin
 from ikbench.methods.framework.capabilities import capabilities_of
 from ikbench.problems import Problem, Result, Status, evaluate
-from ikbench.problems.generation import random_configuration
+from ikbench.problems.sampling import random_configuration
 
 
 @dataclass

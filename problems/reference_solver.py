@@ -5,7 +5,7 @@ A slow, robust SciPy solve, independent of every benchmarked method:
 1. Level 0: ``scipy.optimize.least_squares`` (trust-region reflective, joint limits as
    bounds, exact Jacobian) on the level-0 residual ``sqrt(k) e(q)``, from ``n_starts``
    starts: q0 and random configurations drawn within the sampling bounds of
-   :mod:`ikbench.problems.generation` (seeded by the problem's content hash). If the level-0
+   :mod:`ikbench.problems.sampling` (seeded by the problem's content hash). If the level-0
    optimum is known (0 by construction) and no start attains it, up to 3 more batches of
    starts are tried.
 2. Level l >= 1, from the best feasible solutions of level l-1 and from the starts:
@@ -27,37 +27,26 @@ Energies and gradients use :class:`problems.kinematics.TaskStack` (the single de
 e(q)); the orientation rows of the gradient use the exact derivative of the angle-axis
 error, ``d log3(R_d R^T)/dq = -Jlog3(R_d R^T) J_omega``.
 
-The references of the default suites' problems ship with the package as a data file
-(:mod:`ikbench.problems.reference_data`, rebuilt by ``make reference``), read first; the
-others are cached as JSON under ``$IKBENCH_CACHE/references``, by default the user's
-cache directory (``platformdirs``: ``$XDG_CACHE_HOME/ikbench`` or ``~/.cache/ikbench`` on
-Linux), whatever the working directory; one file per content hash and solver settings.
+Where a problem's reference comes from (the shipped data, the cache, this solver):
+:mod:`ikbench.problems.reference_cache`; the best known optima, the SciPy reference improved
+by polishing the benchmarked methods' finals: :mod:`ikbench.problems.best_known`.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
-import math
-import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from platformdirs import user_cache_dir
 from scipy.optimize import least_squares, minimize
 
-from ikbench.problems.generation import sampling_bounds
 from ikbench.problems.kinematics import TaskStack
 from ikbench.problems.problem import Problem
-from ikbench.problems.reference_data import shipped_entry
+from ikbench.problems.sampling import sampling_bounds
 
 ALGORITHM_VERSION = 2  # 2: higher levels at 0 held by residual equalities
-CACHE_ENV = "IKBENCH_CACHE"
 SLACK_MM = 1e-3  # absolute slack on higher levels, as a length: 1 um
 SLACK_REL = 1e-6  # relative slack on higher levels
 EXTRA_BATCHES = 3  # further batches of starts when a known level-0 optimum is not attained
@@ -100,7 +89,7 @@ class Reference:
     settings_tag: str
 
 
-class _Energies:
+class LevelEnergies:
     """Level energies and exact gradients of a problem, with one Pinocchio pass per point.
 
     The solvers work on the chart coordinates x (nv,) of :meth:`Robot.configuration`, which
@@ -180,9 +169,11 @@ def level_slack(problem: Problem, level: int, optimum: float) -> float:
     return SLACK_REL * optimum + 0.5 * kf * length**2
 
 
-def _solve_level0(
-    energies: _Energies, problem: Problem, starts: Sequence[np.ndarray], max_iter: int
+def solve_level0(
+    energies: LevelEnergies, problem: Problem, starts: Sequence[np.ndarray], max_iter: int
 ) -> list[np.ndarray]:
+    """Bounded least squares on the level-0 residual ``sqrt(k) e_0`` from each start
+    (chart coordinates, rad); the solutions, one per start."""
     lower, upper = _bounds(problem)
     solutions = []
     for x0 in starts:
@@ -202,18 +193,18 @@ def _solve_level0(
     return solutions
 
 
-def _weighted_residual(q: np.ndarray, energies: _Energies, weights: np.ndarray) -> np.ndarray:
+def _weighted_residual(q: np.ndarray, energies: LevelEnergies, weights: np.ndarray) -> np.ndarray:
     energies.update(q)
     return weights * energies.sqrt_k * energies.stack.e
 
 
-def _weighted_jac(q: np.ndarray, energies: _Energies, weights: np.ndarray) -> np.ndarray:
+def _weighted_jac(q: np.ndarray, energies: LevelEnergies, weights: np.ndarray) -> np.ndarray:
     energies.update(q)
     return (weights * energies.sqrt_k)[:, None] * energies.jac
 
 
 def _prioritized_least_squares(
-    energies: _Energies, problem: Problem, level: int, x0: np.ndarray, max_iter: int
+    energies: LevelEnergies, problem: Problem, level: int, x0: np.ndarray, max_iter: int
 ) -> np.ndarray:
     """Levels 0..level with weights PRIORITY_WEIGHT**(level - j), raised in stages."""
     lower, upper = _bounds(problem)
@@ -235,7 +226,7 @@ def _prioritized_least_squares(
     return q
 
 
-def _moving_rows(energies: _Energies, level: int, x: np.ndarray) -> np.ndarray:
+def _moving_rows(energies: LevelEnergies, level: int, x: np.ndarray) -> np.ndarray:
     """The residual rows of ``level`` that some joint moves at x (a planar robot's
     out-of-plane rows do not: as equalities they would make SLSQP's problem singular)."""
     jac = energies.residual_jac(x, level)
@@ -244,7 +235,7 @@ def _moving_rows(energies: _Energies, level: int, x: np.ndarray) -> np.ndarray:
 
 
 def _higher_level_constraints(
-    energies: _Energies, problem: Problem, level: int, optimum: Sequence[float], x0: np.ndarray
+    energies: LevelEnergies, problem: Problem, level: int, optimum: Sequence[float], x0: np.ndarray
 ) -> list[dict]:
     """SLSQP constraints holding every level j < ``level`` at its optimum: a level whose
     optimum is within its slack of 0 as equalities on its residual (``sqrt(k) e_j = 0``,
@@ -274,15 +265,24 @@ def _higher_level_constraints(
     return constraints
 
 
-def _polish(
-    energies: _Energies,
+def polish(
+    energies: LevelEnergies,
     problem: Problem,
     level: int,
     optimum: Sequence[float],
     x0: np.ndarray,
     max_iter: int,
 ) -> np.ndarray:
-    """SLSQP: min V_level with every higher level held at its optimum, from ``x0``."""
+    """SLSQP: min V_level with every higher level held at its optimum, from ``x0``.
+
+    Args:
+        energies: The problem's level energies.
+        problem: The problem.
+        level: The level minimised.
+        optimum: V_j* of every level j < ``level``, energy unit.
+        x0: Start, chart coordinates (rad), clipped to the limits first.
+        max_iter: SLSQP's iteration cap.
+    """
     lower, upper = _bounds(problem)
     x0 = np.clip(x0, lower, upper)
     # SLSQP's ftol is absolute: scale the objective to about 1 at the start
@@ -300,7 +300,7 @@ def _polish(
 
 
 def _solve_lower(
-    energies: _Energies,
+    energies: LevelEnergies,
     problem: Problem,
     level: int,
     optimum: Sequence[float],
@@ -310,14 +310,14 @@ def _solve_lower(
     """From each start: an SLSQP polish directly, and after prioritized least squares."""
     solutions = []
     for x0 in starts:
-        solutions.append(_polish(energies, problem, level, optimum, x0, max_iter))
+        solutions.append(polish(energies, problem, level, optimum, x0, max_iter))
         q = _prioritized_least_squares(energies, problem, level, x0, max_iter)
-        solutions.append(_polish(energies, problem, level, optimum, q, max_iter))
+        solutions.append(polish(energies, problem, level, optimum, q, max_iter))
     return solutions
 
 
-def _feasible(
-    energies: _Energies, problem: Problem, q: np.ndarray, optimum: Sequence[float]
+def feasible(
+    energies: LevelEnergies, problem: Problem, q: np.ndarray, optimum: Sequence[float]
 ) -> bool:
     """Whether every level j < len(optimum) is within twice its slack of V_j*."""
     return all(
@@ -327,7 +327,7 @@ def _feasible(
 
 
 def _level0_candidates(
-    energies: _Energies, problem: Problem, settings: ReferenceSettings, known: float | None
+    energies: LevelEnergies, problem: Problem, settings: ReferenceSettings, known: float | None
 ) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Level-0 solutions from batches of starts, until one attains a known optimum.
 
@@ -339,8 +339,8 @@ def _level0_candidates(
     for batch in range(EXTRA_BATCHES + 1):
         new = _starts(problem, settings, rng, include_q0=batch == 0)
         starts += new
-        solved += _solve_level0(energies, problem, new, settings.max_iter)
-        if known is None or any(_feasible(energies, problem, q, [known]) for q in solved):
+        solved += solve_level0(energies, problem, new, settings.max_iter)
+        if known is None or any(feasible(energies, problem, q, [known]) for q in solved):
             break
     return starts, solved
 
@@ -353,7 +353,7 @@ def solve_reference(problem: Problem, settings: ReferenceSettings | None = None)
     """
     settings = settings or ReferenceSettings()
     start_time = time.perf_counter()
-    energies = _Energies(problem)
+    energies = LevelEnergies(problem)
     known = problem.reference_level_energy or (None,) * problem.n_levels
     starts, solved = _level0_candidates(energies, problem, settings, known[0])
     candidates: list[np.ndarray] = []
@@ -364,12 +364,12 @@ def solve_reference(problem: Problem, settings: ReferenceSettings | None = None)
             polished = _solve_lower(energies, problem, level, optimum, pool, settings.max_iter)
             solved = [
                 *candidates,
-                *(q for q in polished if _feasible(energies, problem, q, optimum)),
+                *(q for q in polished if feasible(energies, problem, q, optimum)),
             ]
         values = [energies.energy(q, level) for q in solved]
         optimum.append(known[level] if known[level] is not None else min(values))
         order = np.argsort(values, kind="stable")
-        keep = [solved[i] for i in order if _feasible(energies, problem, solved[i], optimum)]
+        keep = [solved[i] for i in order if feasible(energies, problem, solved[i], optimum)]
         if not keep:  # a known optimum was not attained: stop, lower levels unknown
             candidates = [solved[int(order[0])]]
             break
@@ -385,270 +385,7 @@ def solve_reference(problem: Problem, settings: ReferenceSettings | None = None)
     )
 
 
-def cache_dir() -> Path:
-    """Directory of cached references: ``$IKBENCH_CACHE/references`` or the user cache's."""
-    return Path(os.environ.get(CACHE_ENV) or user_cache_dir("ikbench")) / "references"
-
-
-def _cache_path(problem: Problem, settings: ReferenceSettings) -> Path:
-    return cache_dir() / f"{problem.content_hash()}-{settings.tag}.json"
-
-
-def _read_cache(path: Path, n_levels: int) -> Reference | None:
-    try:
-        data = json.loads(path.read_text())
-        energy = tuple(None if v is None else float(v) for v in data["level_energy"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-    if len(energy) != n_levels or not all(v is None or math.isfinite(v) for v in energy):
-        return None
-    return Reference(
-        energy, np.array(data["q_rad"], dtype=float), data["wall_time_s"], data["settings"]
-    )
-
-
-def _write_json(path: Path, record: dict) -> None:
-    """Write ``record`` to ``path`` atomically: concurrent runs never read half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(record, indent=1))
-    tmp.replace(path)
-
-
-def _write_cache(path: Path, problem: Problem, reference: Reference) -> None:
-    _write_json(path, reference_entry(problem, reference))
-
-
-def _shipped(problem: Problem, settings: ReferenceSettings) -> Reference | None:
-    entry = shipped_entry(problem.content_hash(), settings.tag, problem.n_levels)
-    if entry is None:
-        return None
-    energy = tuple(None if v is None else float(v) for v in entry["level_energy"])
-    return Reference(
-        energy, np.array(entry["q_rad"], dtype=float), entry["wall_time_s"], settings.tag
-    )
-
-
-def reference_entry(problem: Problem, reference: Reference) -> dict:
-    """The JSON record of a problem's reference (the cache's and the shipped data's)."""
-    return {
-        "problem_id": problem.id,
-        "content_hash": problem.content_hash(),
-        "settings": reference.settings_tag,
-        "level_energy": list(reference.level_energy),
-        "q_rad": reference.q.tolist(),
-        "wall_time_s": reference.wall_time_s,
-    }
-
-
-def reference_for(
-    problem: Problem,
-    settings: ReferenceSettings | None = None,
-    *,
-    use_cache: bool = True,
-    use_shipped: bool = True,
-) -> Reference:
-    """The reference of ``problem``: from the shipped data of the default suites
-    (:mod:`ikbench.problems.reference_data`), else from the on-disk cache, else solved (and
-    cached)."""
-    settings = settings or ReferenceSettings()
-    if use_shipped and (shipped := _shipped(problem, settings)) is not None:
-        return shipped
-    path = _cache_path(problem, settings)
-    if use_cache and (cached := _read_cache(path, problem.n_levels)) is not None:
-        return cached
-    reference = solve_reference(problem, settings)
-    if use_cache:
-        _write_cache(path, problem, reference)
-    return reference
-
-
 def needs_reference(problem: Problem) -> bool:
     """Whether some level's best attainable energy is still unknown."""
     known = problem.reference_level_energy
     return known is None or any(v is None for v in known)
-
-
-def with_reference(
-    problem: Problem, settings: ReferenceSettings | None = None, *, use_cache: bool = True
-) -> Problem:
-    """``problem`` with every unknown ``reference_level_energy`` entry filled in.
-
-    Entries the problem already knows (analytic values) are kept.
-    """
-    if not needs_reference(problem):
-        return problem
-    computed = reference_for(problem, settings, use_cache=use_cache).level_energy
-    known = problem.reference_level_energy or (None,) * problem.n_levels
-    merged = tuple(k if k is not None else c for k, c in zip(known, computed, strict=True))
-    if merged == known:
-        return problem
-    return dataclasses.replace(problem, reference_level_energy=merged)
-
-
-KNOWN_SOURCE = "known"
-SCIPY_SOURCE = "scipy"
-POLISHED_PREFIX = "polished:"
-
-
-@dataclass(frozen=True)
-class BestKnown:
-    """The best known energy of each level: the problem's own optimum where it has one,
-    else the lower of the SciPy reference and the polished finals of the benchmarked
-    methods.
-
-    Attributes:
-        level_energy: V_l* of each level, energy unit; None where unknown.
-        source: Where each came from: ``known`` (by construction or analytic), ``scipy``
-            (:func:`solve_reference`), ``polished:LABEL`` (LABEL's final configuration,
-            polished by the reference solver), or ``""`` where unknown.
-        polished: Number of final configurations polished.
-    """
-
-    level_energy: tuple[float | None, ...]
-    source: tuple[str, ...]
-    polished: int
-    cached: bool = False  # read from the cache: nothing was polished this time
-
-
-def _best_known_path(
-    problem: Problem, finals: Sequence[tuple[str, np.ndarray]], settings: ReferenceSettings
-) -> Path:
-    """Cache file of the best known optima of ``problem`` given exactly these finals."""
-    digest = hashlib.sha256()
-    for label, q in finals:
-        digest.update(label.encode())
-        digest.update(np.asarray(q, dtype=float).tobytes())
-    name = f"best-{problem.content_hash()}-{settings.tag}-{digest.hexdigest()[:16]}.json"
-    return cache_dir() / name
-
-
-def _read_best_known(path: Path, n_levels: int) -> BestKnown | None:
-    try:
-        data = json.loads(path.read_text())
-        energy = tuple(None if v is None else float(v) for v in data["level_energy"])
-        source = tuple(str(v) for v in data["source"])
-        polished = int(data["polished"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-    if len(energy) != n_levels or len(source) != n_levels:
-        return None
-    return BestKnown(energy, source, polished, cached=True)
-
-
-def _write_best_known(path: Path, best: BestKnown) -> None:
-    record = {"level_energy": list(best.level_energy), "source": list(best.source)}
-    _write_json(path, {**record, "polished": best.polished})
-
-
-def _distinct(finals: Sequence[tuple[str, np.ndarray]]) -> list[tuple[str, np.ndarray]]:
-    """Finals without repeats (the first label of configurations equal to 1e-9 rad)."""
-    kept: list[tuple[str, np.ndarray]] = []
-    for label, x in finals:
-        if np.all(np.isfinite(x)) and not any(np.allclose(x, y, atol=1e-9) for _, y in kept):
-            kept.append((label, x))
-    return kept
-
-
-def _attain(
-    energies: _Energies,
-    problem: Problem,
-    level: int,
-    optimum: Sequence[float],
-    x: np.ndarray,
-    max_iter: int,
-) -> np.ndarray:
-    """``x`` polished on ``level`` under the higher levels' optima (level 0: least squares)."""
-    if level == 0:
-        return _solve_level0(energies, problem, [x], max_iter)[0]
-    return _polish(energies, problem, level, optimum, x, max_iter)
-
-
-def best_known(
-    problem: Problem,
-    finals: Sequence[tuple[str, np.ndarray]],
-    settings: ReferenceSettings | None = None,
-    *,
-    use_cache: bool = True,
-) -> BestKnown:
-    """The best known optimum of each level of ``problem`` (see :class:`BestKnown`), from
-    the cache when the same finals (labels and bits) were polished before: a repeated run
-    on one machine polishes nothing again.
-
-    Level by level, each final configuration (label, q) is polished by the reference solver
-    on that level under the optima found so far (SLSQP; least squares on level 0), and
-    kept while it stays within twice the slack of every higher level; a level's best known
-    energy is the lowest of the SciPy reference's (valid while no polished final improved a
-    higher level by more than its slack) and the kept finals'. Known optima are kept as
-    they are. Only the levels the problem does not know cost a solve.
-
-    Args:
-        problem: The problem (``reference_level_energy``: the optima known by construction).
-        finals: Labelled final configurations (q, rad) of verified solves.
-        settings: Reference solver settings (the SciPy part is cached, as
-            :func:`reference_for`).
-        use_cache: Read and write the SciPy reference's cache and this result's.
-    """
-    settings = settings or ReferenceSettings()
-    known = problem.reference_level_energy or (None,) * problem.n_levels
-    if not needs_reference(problem):
-        return BestKnown(tuple(known), (KNOWN_SOURCE,) * problem.n_levels, 0)
-    if not use_cache:
-        return _polished_best_known(problem, finals, settings, use_cache=False)
-    path = _best_known_path(problem, finals, settings)
-    if (cached := _read_best_known(path, problem.n_levels)) is not None:
-        return cached
-    best = _polished_best_known(problem, finals, settings, use_cache=True)
-    _write_best_known(path, best)
-    return best
-
-
-def _polished_best_known(
-    problem: Problem,
-    finals: Sequence[tuple[str, np.ndarray]],
-    settings: ReferenceSettings,
-    *,
-    use_cache: bool,
-) -> BestKnown:
-    """:func:`best_known` computed: the SciPy reference and every final polished."""
-    known = problem.reference_level_energy or (None,) * problem.n_levels
-    scipy = reference_for(problem, settings, use_cache=use_cache).level_energy
-    energies = _Energies(problem)
-    robot = problem.robot
-    lower, upper = _bounds(problem)
-    # a verified final may sit up to the evaluator's LIMIT_TOLERANCE outside a limit (e.g.
-    # TRAC-IK's float32 bounds); the bounded solvers take starts inside their bounds only
-    pool = _distinct(
-        [(label, np.clip(robot.coordinates(np.asarray(q)), lower, upper)) for label, q in finals]
-    )
-    polished = len(pool)
-    optimum: list[float] = []
-    source: list[str] = []
-    scipy_valid = True
-    last_unknown = max(level for level, value in enumerate(known) if value is None)
-    for level in range(problem.n_levels):
-        if level > last_unknown:  # known from here on: nothing to polish
-            optimum.append(float(known[level]))
-            source.append(KNOWN_SOURCE)
-            continue
-        pool = [(label, _attain(energies, problem, level, optimum, x, settings.max_iter))
-                for label, x in pool]  # fmt: skip
-        pool = [(label, x) for label, x in pool if _feasible(energies, problem, x, optimum)]
-        values = [energies.energy(x, level) for _, x in pool]
-        if known[level] is not None:
-            best, origin = float(known[level]), KNOWN_SOURCE
-        elif scipy_valid and scipy[level] is not None:
-            best, origin = float(scipy[level]), SCIPY_SOURCE
-        else:
-            best, origin = math.inf, ""
-        if known[level] is None and values and min(values) < best:
-            i = int(np.argmin(values))
-            if best < math.inf and min(values) < best - level_slack(problem, level, best):
-                scipy_valid = False  # SciPy's lower levels were solved under a looser bound
-            best, origin = values[i], POLISHED_PREFIX + pool[i][0]
-        if best == math.inf:
-            break
-        optimum.append(best)
-        source.append(origin)
-    found = tuple(optimum) + (None,) * (problem.n_levels - len(optimum))
-    return BestKnown(found, tuple(source) + ("",) * (problem.n_levels - len(source)), polished)

@@ -1,10 +1,8 @@
-"""How a problem family turns into problems: the :class:`Family` base class and sampling.
+"""How a problem family turns into problems: the :class:`Family` base class of
+:mod:`ikbench.problems.families`, layouts of targets, and seeded draws.
 
-Every target comes from Pinocchio forward kinematics of a random configuration drawn
-uniformly within the joint limits, intersected with [-pi, pi] rad; joints without limits
-(paper9, continuous joints) are drawn in [-pi/2, pi/2] rad, and joints of several degrees
-of freedom (a free flyer) stay at neutral. The draw is made in the chart coordinates
-(:meth:`Robot.configuration`), which are q itself on a vector space.
+Every target comes from Pinocchio forward kinematics of a random configuration
+(:func:`ikbench.problems.sampling.random_configuration`).
 
 Problem ``k`` of robot ``r`` in family ``f`` uses its own generator
 ``numpy.random.default_rng(SeedSequence(seed, spawn_key=(crc32(f), crc32(r), k)))``, so it
@@ -27,7 +25,6 @@ Problems are spread over the family's robots round robin: problem i goes to robo
 
 from __future__ import annotations
 
-import math
 import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -41,13 +38,12 @@ from ikbench.problems.bounds import frame_distance_bound, frame_reach_bound
 from ikbench.problems.catalog import ROBOTS, CatalogRobot, get_robot
 from ikbench.problems.problem import Problem
 from ikbench.problems.robot import Robot
+from ikbench.problems.sampling import frame_poses, mid_configuration, random_configuration
 from ikbench.problems.springs import spring_rules
 from ikbench.problems.stopping import StoppingRule
 from ikbench.problems.target import Target
 
 DEFAULT_SEED = 0
-UNLIMITED_HALF_RANGE_RAD = math.pi / 2  # sampling range of joints without limits
-SAMPLE_CLIP_RAD = math.pi  # limits wider than +-pi are sampled in +-pi
 ROUND_DECIMALS = 12
 CONFLICT_MARGIN = 0.05  # certified conflicts exceed the distance bound by 5 % of the reach
 BEYOND_REACH = (1.1, 1.3)  # unreachable targets at 1.1-1.3 x the frame's reach bound
@@ -80,44 +76,6 @@ def problem_rng(family: str, robot: str, index: int, seed: int) -> np.random.Gen
     """The random generator of problem ``index`` of ``robot`` in ``family``."""
     key = (zlib.crc32(family.encode()), zlib.crc32(robot.encode()), index)
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
-
-
-def sampling_bounds(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper sampling bounds of each degree of freedom, rad (module docstring)."""
-    lower = np.full(robot.nv, -UNLIMITED_HALF_RANGE_RAD)
-    upper = np.full(robot.nv, UNLIMITED_HALF_RANGE_RAD)
-    for joint in robot.model.joints[1:]:
-        if joint.nv > 1:
-            lower[joint.idx_v : joint.idx_v + joint.nv] = upper[
-                joint.idx_v : joint.idx_v + joint.nv
-            ] = 0
-    b = robot.bounds
-    lower[b.v_index] = np.where(np.isfinite(b.lower), b.lower, -UNLIMITED_HALF_RANGE_RAD)
-    upper[b.v_index] = np.where(np.isfinite(b.upper), b.upper, UNLIMITED_HALF_RANGE_RAD)
-    return np.maximum(lower, -SAMPLE_CLIP_RAD), np.minimum(upper, SAMPLE_CLIP_RAD)
-
-
-def random_configuration(robot: Robot, rng: np.random.Generator) -> np.ndarray:
-    """A configuration drawn uniformly within :func:`sampling_bounds`, rad."""
-    lower, upper = sampling_bounds(robot)
-    return robot.configuration(lower + (upper - lower) * rng.random(robot.nv))
-
-
-def mid_configuration(robot: Robot) -> np.ndarray:
-    """The middle of every joint's range (0 where a joint has no finite range): TRAC-IK's
-    seed."""
-    x = np.zeros(robot.nv)
-    b = robot.bounds
-    bounded = np.isfinite(b.lower) & np.isfinite(b.upper)
-    x[b.v_index[bounded]] = 0.5 * (b.lower[bounded] + b.upper[bounded])
-    return robot.configuration(x)
-
-
-def frame_poses(robot: Robot, q: np.ndarray) -> dict[str, pin.SE3]:
-    """World placement of every frame at ``q`` (Pinocchio FK), keyed by frame name."""
-    data = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, data, q)
-    return {f.name: data.oMf[i].copy() for i, f in enumerate(robot.model.frames)}
 
 
 def _round(values: np.ndarray) -> np.ndarray:
