@@ -3,7 +3,7 @@
 Velocity-level task-priority IK, iterated to a position solution ``q <- q + gamma dq``
 under the common stopping rule (:func:`ikbench.methods.iterate`). Every level l works on its
 spring-weighted rows ``A_l = W_l J_l``, ``b_l = W_l e_l`` with ``W_l = diag(sqrt(K))``
-(:mod:`ikbench.methods.framework.weighted_levels`), so each level's least-squares problem
+(:mod:`ikbench.methods.numerics.weighted_levels`), so each level's least-squares problem
 is its spring energy V_l (Eq. 20).
 
 Damped pseudo-inverse (Nakamura & Hanafusa 1986; Wampler 1986):
@@ -29,7 +29,7 @@ damped inverse: ``dq = sum_l P_{l-1} A_l^# b_l`` (two levels:
 projectors); ``(A_l P_{l-1})^+ (A_l P_{l-1})`` is ``V_r V_r^T``, with singular values
 below ``RANK_RCOND`` times the largest treated as zero: ``Q Q^T`` from a Householder QR of
 ``X^T`` when its R proves full row rank, else from a one-sided Jacobi SVD
-(:mod:`ikbench.methods.framework.small_linalg`: no LAPACK call, no allocation; the QR
+(:mod:`ikbench.methods.numerics.small_linalg`: no LAPACK call, no allocation; the QR
 reflects onto the largest remaining joint coordinate, so the zeroed column of a clamped
 joint stays exactly zero in P and the joint gets no motion from a lower level). Only the
 task inverses are damped. The whole iteration after Pinocchio's pass is one compiled call,
@@ -66,7 +66,6 @@ from __future__ import annotations
 import numpy as np
 
 from ikbench.methods.framework.capabilities import Capabilities
-from ikbench.methods.framework.damped_step import cholesky_solve
 from ikbench.methods.framework.driver import (
     CONTINUE,
     DQ,
@@ -77,7 +76,9 @@ from ikbench.methods.framework.driver import (
     method_buffers,
 )
 from ikbench.methods.framework.protocol import Parameter
-from ikbench.methods.framework.small_linalg import (
+from ikbench.methods.framework.warmup import CompiledMethod
+from ikbench.methods.numerics.damped_step import cholesky_solve
+from ikbench.methods.numerics.small_linalg import (
     householder_qr,
     jacobi_svd,
     min_norm_solve,
@@ -88,7 +89,6 @@ from ikbench.methods.framework.small_linalg import (
     subtract_row_space_qr,
     svd_work_size,
 )
-from ikbench.methods.framework.warmup import CompiledMethod
 from ikbench.problems import Problem, Result, TaskStack
 from ikbench.problems.compiled import fseg, inline, iseg, jit
 from ikbench.problems.kinematics import DIMS, LEVEL_ENERGY, E, J

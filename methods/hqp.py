@@ -4,7 +4,7 @@ Each iteration solves the linearized stack lexicographically (Kanoun, Lamiraux &
 2011; Escande, Mansard & Wieber 2014) as a cascade of small QPs, one per level, each
 solved by a maintained QP solver through ``qpsolvers`` (DAQP by default). With the
 spring-weighted rows ``A_l = W_l J_l``, ``b_l = W_l e_l``
-(:mod:`ikbench.methods.framework.weighted_levels`; ``1/2 ||b_l||^2`` is V_l of Eq. 20,
+(:mod:`ikbench.methods.numerics.weighted_levels`; ``1/2 ||b_l||^2`` is V_l of Eq. 20,
 in the problem's energy unit), level l solves::
 
     min_z  1/2 ||A_l (x_{l-1} + Z_{l-1} z) - b_l||^2 + 1/2 lambda_l^2 ||z||^2
@@ -63,7 +63,7 @@ from scipy.sparse import csc_matrix
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
 from ikbench.methods.framework.protocol import Method, Parameter
-from ikbench.methods.framework.weighted_levels import WeightedLevels, qp_distributions
+from ikbench.methods.numerics.weighted_levels import WeightedLevels, qp_distributions
 from ikbench.problems import Problem, Result, TaskStack
 
 QP_SOLVERS = ("daqp", "proxqp", "quadprog", "osqp")

@@ -4,7 +4,7 @@ it is never confused with the ``mink`` package it uses).
 Each iteration of :func:`ikbench.methods.iterate` (whose Pinocchio pass makes the common
 stopping decision) updates a ``mink.Configuration`` at the same q_k and returns
 ``mink.solve_ik(configuration, tasks, dt=1, ...)`` as the step. The MuJoCo model is built
-from the robot's Pinocchio model (:mod:`ikbench.methods.framework.mujoco_model`, cached per robot).
+from the robot's Pinocchio model (:mod:`ikbench.methods.adapters.mujoco_model`, cached per robot).
 
 Tasks: one ``mink.FrameTask`` per target, on the site of the target's frame. mink's QP is::
 
@@ -48,11 +48,11 @@ from typing import Any
 import mink
 import numpy as np
 
+from ikbench.methods.adapters.mujoco_model import mujoco_robot
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
-from ikbench.methods.framework.mujoco_model import mujoco_robot
 from ikbench.methods.framework.protocol import Method, MethodParameterError
-from ikbench.methods.framework.weighted_levels import (
+from ikbench.methods.numerics.weighted_levels import (
     qp_distributions,
     qp_parameters,
     split_tasks,

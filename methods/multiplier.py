@@ -23,13 +23,6 @@ from __future__ import annotations
 import numpy as np
 
 from ikbench.methods.framework.capabilities import Capabilities
-from ikbench.methods.framework.damped_step import (
-    DELTA_PARAMETER,
-    N_DAMPED_SLOTS,
-    damped_segments,
-    packed_damped_step,
-    resolve_delta,
-)
 from ikbench.methods.framework.driver import (
     CONTINUE,
     NOT_POSITIVE_DEFINITE,
@@ -40,6 +33,13 @@ from ikbench.methods.framework.driver import (
 )
 from ikbench.methods.framework.protocol import Parameter
 from ikbench.methods.framework.warmup import CompiledMethod
+from ikbench.methods.numerics.damped_step import (
+    DELTA_PARAMETER,
+    N_DAMPED_SLOTS,
+    damped_segments,
+    packed_damped_step,
+    resolve_delta,
+)
 from ikbench.problems import Problem, Result, TaskStack
 from ikbench.problems.compiled import exp3, fseg, iseg, jit, log3, matmul3, matmul3_transposed
 from ikbench.problems.kinematics import DESIRED, FRAME_ROTATION, SPRING, E

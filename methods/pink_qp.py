@@ -38,7 +38,7 @@ from pink.tasks import FrameTask
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
 from ikbench.methods.framework.protocol import Method, MethodParameterError
-from ikbench.methods.framework.weighted_levels import (
+from ikbench.methods.numerics.weighted_levels import (
     qp_distributions,
     qp_parameters,
     split_tasks,

@@ -1,11 +1,11 @@
 """``rtb_gn``: the Robotics Toolbox for Python's compiled Gauss-Newton solver, ``ETS.ik_GN``:
 ``dq = (J^T W J)^+ J^T W e`` (SVD when ``pinv``, else a column-pivoting QR). Robot, query,
-stopping rule, loop and joint limits: :mod:`ikbench.methods.framework.rtb_model`.
+stopping rule, loop and joint limits: :mod:`ikbench.methods.adapters.rtb_model`.
 """
 
 from __future__ import annotations
 
-from ikbench.methods.framework.rtb_model import RtbMethod, loop_parameters, pinv_parameters
+from ikbench.methods.adapters.rtb_model import RtbMethod, loop_parameters, pinv_parameters
 
 
 class RtbGn(RtbMethod):

@@ -4,20 +4,20 @@
 Each step is ``dq = (J^T W J + W_n)^-1 J^T W e`` with E = 1/2 e^T W e and
 ``W_n = k E I`` (``chan``), ``(E + k) I`` (``sugihara``) or ``k I`` (``wampler``); k is
 unitless for ``chan`` and in m^2 (= rad^2) otherwise. Robot, query, stopping rule, loop and
-joint limits: :mod:`ikbench.methods.framework.rtb_model`.
+joint limits: :mod:`ikbench.methods.adapters.rtb_model`.
 
 Measured defaults (``k="measured"``, :data:`MEASURED_K`): ``ikbench run --suite pose --robot
-panda --robot ur5 --count 50`` over k in 1, 1e-1, ..., 1e-5 for each damping (see the
-closing note of issue 11); the Toolbox's own default k = 1 fails at our tolerance for
-Sugihara and Wampler (their step stalls: W_n dominates J^T J near the solution).
+panda --robot ur5 --count 50`` over k in 1, 1e-1, ..., 1e-5 for each damping; the Toolbox's
+own default k = 1 fails at our tolerance for Sugihara and Wampler (their step stalls: W_n
+dominates J^T J near the solution).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from ikbench.methods.adapters.rtb_model import RtbMethod, loop_parameters
 from ikbench.methods.framework.protocol import Parameter
-from ikbench.methods.framework.rtb_model import RtbMethod, loop_parameters
 
 LM_METHODS = ("chan", "sugihara", "wampler")
 MEASURED_K = {"chan": 1.0, "sugihara": 1e-4, "wampler": 1e-4}

@@ -1,12 +1,12 @@
 """``rtb_nr``: the Robotics Toolbox for Python's compiled Newton-Raphson solver,
 ``ETS.ik_NR``: ``dq = J^+ e`` (the damped pseudo-inverse when ``pinv``, always on a
 chain of other than 6 joints; ``J^-1 e`` otherwise). Robot, query, stopping rule, loop and
-joint limits: :mod:`ikbench.methods.framework.rtb_model`.
+joint limits: :mod:`ikbench.methods.adapters.rtb_model`.
 """
 
 from __future__ import annotations
 
-from ikbench.methods.framework.rtb_model import RtbMethod, loop_parameters, pinv_parameters
+from ikbench.methods.adapters.rtb_model import RtbMethod, loop_parameters, pinv_parameters
 
 
 class RtbNr(RtbMethod):

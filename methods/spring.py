@@ -11,12 +11,6 @@ the total energy (QP1). The iteration after Pinocchio's pass is one compiled cal
 from __future__ import annotations
 
 from ikbench.methods.framework.capabilities import Capabilities
-from ikbench.methods.framework.damped_step import (
-    DELTA_PARAMETER,
-    damped_segments,
-    packed_damped_step,
-    resolve_delta,
-)
 from ikbench.methods.framework.driver import (
     CONTINUE,
     NOT_POSITIVE_DEFINITE,
@@ -26,6 +20,12 @@ from ikbench.methods.framework.driver import (
     method_buffers,
 )
 from ikbench.methods.framework.warmup import CompiledMethod
+from ikbench.methods.numerics.damped_step import (
+    DELTA_PARAMETER,
+    damped_segments,
+    packed_damped_step,
+    resolve_delta,
+)
 from ikbench.problems import Problem, Result, TaskStack
 from ikbench.problems.compiled import fseg, jit
 from ikbench.problems.kinematics import LEVEL_ENERGY, SPRING, E

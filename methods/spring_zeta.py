@@ -32,13 +32,6 @@ import math
 import numpy as np
 
 from ikbench.methods.framework.capabilities import Capabilities
-from ikbench.methods.framework.damped_step import (
-    DELTA_PARAMETER,
-    N_DAMPED_SLOTS,
-    damped_segments,
-    packed_damped_step,
-    resolve_delta,
-)
 from ikbench.methods.framework.driver import (
     CONTINUE,
     LOOP,
@@ -50,6 +43,13 @@ from ikbench.methods.framework.driver import (
 )
 from ikbench.methods.framework.protocol import Parameter
 from ikbench.methods.framework.warmup import CompiledMethod
+from ikbench.methods.numerics.damped_step import (
+    DELTA_PARAMETER,
+    N_DAMPED_SLOTS,
+    damped_segments,
+    packed_damped_step,
+    resolve_delta,
+)
 from ikbench.problems import Problem, Result, TaskStack
 from ikbench.problems.compiled import fseg, inline, iseg, jit
 from ikbench.problems.kinematics import LEVEL_ENERGY, ROW_LEVEL, SPRING, E

@@ -2,7 +2,7 @@
 random restarts and an SQP (NLopt) run side by side in two threads until one finds a pose
 within its tolerance or the time budget is spent.
 
-**The robot.** The chain to the target frame (:mod:`ikbench.methods.framework.serial_chain`:
+**The robot.** The chain to the target frame (:mod:`ikbench.methods.adapters.serial_chain`:
 the robot's own URDF when it holds that chain, else one generated from the Pinocchio model;
 visuals and collisions left out), loaded by TRAC-IK's URDF parser, with the joint limits
 set from the Pinocchio model (``pytracik.set_joint_limits``): pytracik 0.0.3 reads the
@@ -42,10 +42,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ikbench.methods.adapters.kinematic_urdf import kinematic_urdf
+from ikbench.methods.adapters.serial_chain import serial_chain
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.protocol import Method, Parameter
-from ikbench.methods.framework.rtb_model import kinematic_urdf
-from ikbench.methods.framework.serial_chain import serial_chain
 from ikbench.methods.framework.single_pose import TOLERANCE_MARGIN, norm_tolerances, single_pose
 from ikbench.problems import Problem, Result, Robot, Status
 

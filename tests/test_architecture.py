@@ -4,6 +4,7 @@ import cycles) checked with import-linter on the built wheel."""
 
 from __future__ import annotations
 
+import ast
 import os
 import shutil
 import subprocess
@@ -75,6 +76,11 @@ def test_the_architecture_contracts_hold(unpacked, tmp_path):
         ("problems/robot.py", "import ikbench.methods.spring", "bench -> methods -> problems"),
         ("bench/report/summary.py", "import ikbench.problems.robot", "results file alone"),
         ("bench/run/store.py", "import ikbench.bench.run.batch", "no import cycles"),
+        (
+            "methods/framework/capabilities.py",
+            "import ikbench.methods.numerics.small_linalg",
+            "methods by kind",
+        ),
     ],
 )
 def test_an_upward_import_or_a_cycle_breaks_a_contract(unpacked, tmp_path, module, line, contract):
@@ -85,3 +91,30 @@ def test_an_upward_import_or_a_cycle_breaks_a_contract(unpacked, tmp_path, modul
     lint = _lint_imports(site, tmp_path)
     assert lint.returncode != 0
     assert f"{contract}" in lint.stdout and "BROKEN" in lint.stdout, lint.stdout
+
+
+SHARED_KINDS = ("adapters", "framework", "numerics")  # the subpackages of ikbench.methods
+
+
+def _imported_modules(path: Path) -> set[str]:
+    """Every module a source file imports, at its top or inside a function."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+    return names
+
+
+@pytest.mark.parametrize("kind", SHARED_KINDS)
+def test_what_methods_share_imports_no_method(kind):
+    """Adapters, numerics and the framework serve every method: none imports a method module
+    (a method-specific need stays in the method's own file)."""
+    sources = sorted((REPO / "methods" / kind).rglob("*.py"))
+    assert len(sources) > 1, f"methods/{kind} holds no modules"
+    for source in sources:
+        for name in _imported_modules(source):
+            parts = name.split(".")
+            if parts[:2] == ["ikbench", "methods"] and len(parts) > 2:
+                assert parts[2] in SHARED_KINDS, f"{source.relative_to(REPO)} imports {name}"

@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ikbench.methods.framework.mujoco_model import MujocoConversionError, mujoco_robot
+from ikbench.methods.adapters.mujoco_model import MujocoConversionError, mujoco_robot
 from ikbench.problems import ROBOTS, Robot, build_paper9, example_robot_urdf, get_robot
 from ikbench.problems.sampling import random_configuration
 

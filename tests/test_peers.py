@@ -1,4 +1,4 @@
-"""The peers (issue 11): the Robotics Toolbox's solvers, TRAC-IK and pink on ikbench's
+"""The peers: the Robotics Toolbox's solvers, TRAC-IK and pink on ikbench's
 robots and problems, judged by the common evaluator."""
 
 from __future__ import annotations
@@ -17,9 +17,10 @@ from ikbench.bench.run.batch import run
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import solve_once
 from ikbench.methods import parse_method_spec
+from ikbench.methods.adapters.kinematic_urdf import kinematic_urdf
+from ikbench.methods.adapters.rtb_model import rtb_ets
+from ikbench.methods.adapters.serial_chain import serial_chain
 from ikbench.methods.framework.capabilities import capabilities_of
-from ikbench.methods.framework.rtb_model import kinematic_urdf, rtb_ets
-from ikbench.methods.framework.serial_chain import serial_chain
 from ikbench.methods.framework.single_pose import norm_tolerances, single_pose_refusal
 from ikbench.methods.pink_qp import pink_model
 from ikbench.methods.tracik import tracik_solver

@@ -238,7 +238,7 @@ def test_pose_run_with_a_budget_reports_rates_against_the_budget(tmp_path):
 def test_tangent_map_and_step_match_mujoco_on_the_floating_base():
     import mujoco
 
-    from ikbench.methods.framework.mujoco_model import mujoco_robot
+    from ikbench.methods.adapters.mujoco_model import mujoco_robot
 
     robot = build_suite("whole-body", 1, 0)[0].robot
     mj = mujoco_robot(robot)

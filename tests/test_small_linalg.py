@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.linalg import lstsq, svd
 
-from ikbench.methods.framework.small_linalg import (
+from ikbench.methods.numerics.small_linalg import (
     householder_qr,
     jacobi_svd,
     min_norm_solve,

@@ -7,7 +7,7 @@ import pytest
 from _factories import two_level_problem
 
 from ikbench.methods import Spring
-from ikbench.methods.framework.damped_step import damped_spring_step
+from ikbench.methods.numerics.damped_step import damped_spring_step
 from ikbench.problems import TaskStack
 
 

@@ -2,7 +2,7 @@
 ikbench problems: the robot as a Toolbox ETS, the problem's stopping rule as the Toolbox's
 tolerance, and its result as a :class:`Result`.
 
-**The robot.** The chain to the target frame (:mod:`ikbench.methods.framework.serial_chain`:
+**The robot.** The chain to the target frame (:mod:`ikbench.methods.adapters.serial_chain`:
 the robot's own URDF when it holds that chain, else one generated from the Pinocchio model,
 e.g. for ``paper9``; visuals and collisions left out), parsed by the Toolbox's URDF loader
 (``roboticstoolbox.models.URDF.URDFRobot.URDF_file``; ``Robot.URDF`` is deprecated) into an
@@ -45,13 +45,13 @@ import ctypes
 import io
 import weakref
 from typing import Any, ClassVar
-from xml.etree import ElementTree
 
 import numpy as np
 
+from ikbench.methods.adapters.kinematic_urdf import kinematic_urdf
+from ikbench.methods.adapters.serial_chain import SerialChain, serial_chain
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.protocol import Method, Parameter
-from ikbench.methods.framework.serial_chain import SerialChain, serial_chain
 from ikbench.methods.framework.single_pose import (
     TOLERANCE_MARGIN,
     norm_tolerances,
@@ -62,7 +62,6 @@ from ikbench.problems import Problem, Result, Robot, Status
 OWN_LOOP_NOTE = "own compiled loop: iterations are the library's, no per-iteration trace"
 POSITION_MASK = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
 FULL_MASK = np.ones(6)
-KINEMATIC_ELEMENTS = ("link", "joint")  # what the libraries' URDF parsers need of a robot
 
 RTB_CAPABILITIES = Capabilities(
     max_frames=1,
@@ -93,20 +92,6 @@ def seed_c_rand(seed: int = RAND_SEED) -> None:
 
 
 _ETS: weakref.WeakKeyDictionary[Robot, dict[str, Any]] = weakref.WeakKeyDictionary()
-
-
-def kinematic_urdf(text: str) -> str:
-    """A URDF text with only its links and joints, without their visual and collision
-    elements: no mesh to resolve, and nothing the libraries' own parsers may refuse (the
-    Toolbox's rejects a ``<transmission>`` naming a joint it does not know, e.g. Talos')."""
-    root = ElementTree.fromstring(text)
-    for child in list(root):
-        if child.tag not in KINEMATIC_ELEMENTS:
-            root.remove(child)
-        elif child.tag == "link":
-            for geometry in child.findall("visual") + child.findall("collision"):
-                child.remove(geometry)
-    return ElementTree.tostring(root, encoding="unicode")
 
 
 def build_ets(chain: SerialChain) -> Any:
