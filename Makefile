@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 # solve processes, one per core
 WORKERS ?= $(shell nproc 2>/dev/null || echo 2)
 
-.PHONY: bench test lint format benchmark reference clean
+.PHONY: bench test lint typecheck format benchmark reference clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,7 @@ bench: $(STAMP)  ## the default benchmark suite -> reports/latest/
 test: $(STAMP)  ## lint, format check and the test suite (benchmarks run once each as smoke tests)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/python tools/typecheck.py
 	$(BIN)/python -m pytest
 
 reference: $(STAMP)  ## refresh the shipped reference data, then the committed reference report
@@ -32,6 +33,9 @@ benchmark: $(STAMP)  ## pytest-benchmark timing runs
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+
+typecheck: $(STAMP)  ## mypy on the package as installed (ikbench.bench, ...)
+	$(BIN)/python tools/typecheck.py
 
 format: $(STAMP)
 	$(BIN)/ruff format .

@@ -9,11 +9,18 @@ two-armed robot (``second_tool``; both hands and a torso).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import ClassVar
 
 import numpy as np
 
 from ikbench.problems.catalog import CatalogRobot
-from ikbench.problems.generation import Draw, Family, TaskSpec, random_configuration
+from ikbench.problems.generation import (
+    Draw,
+    Family,
+    StartChoice,
+    TaskSpec,
+    random_configuration,
+)
 from ikbench.problems.problem import Problem
 from ikbench.problems.robot import Robot
 
@@ -134,7 +141,7 @@ class Pose(Family):
     description = (
         "TRAC-IK's protocol: a random reachable tool pose, q0 mid-range, rule 1e-5 m and rad"
     )
-    q0 = "mid"
+    q0: ClassVar[StartChoice] = "mid"
     tolerance = "tracik"
     counts = {"quick": 4, "standard": 200, "full": 1000}
     # a start gives up after 100 updates, so that restarts can use a budget: 95 % of the
@@ -150,7 +157,7 @@ class PoseRandomStart(Pose):
 
     name = "pose-random-start"
     description = "as 'pose', q0 a random configuration"
-    q0 = "random"
+    q0: ClassVar[StartChoice] = "random"
     counts = Family.counts
 
 
@@ -171,7 +178,9 @@ class WholeBody(Family):
         return entry.floating_base and entry.roles.left_foot is not None
 
     def draw(self, entry: CatalogRobot) -> Draw:
-        feet = (entry.roles.left_foot, entry.roles.right_foot)
+        left, right = entry.roles.left_foot, entry.roles.right_foot
+        assert left is not None and right is not None  # applies_to() checked it
+        feet = (left, right)
 
         def arms_and_waist(robot: Robot, rng: np.random.Generator) -> np.ndarray:
             x = robot.coordinates(random_configuration(robot, rng))

@@ -139,7 +139,8 @@ def _extra_frame(spec: Any) -> ExtraFrame:
     )
 
 
-def _urdf_robot(spec: RobotSpec, base: Path, cache: dict) -> Robot:
+def _urdf_robot(spec: RobotSpec, base: Path, cache: dict[tuple[str, str], Robot]) -> Robot:
+    assert spec.urdf is not None  # the caller checked: a file robot, not a built-in one
     path = (base / spec.urdf).resolve()
     key = (str(path), spec.model_dump_json(exclude={"urdf"}))
     if key not in cache:
@@ -207,6 +208,7 @@ def _build(spec: ProblemSpec, base: Path, cache: dict) -> Problem:
         rotation = _rotation(t)
         paper = spec.springs == "paper"
         kf = rules.kf if paper else t.kf
+        assert kf is not None  # the schema requires kf unless springs is 'paper'
         km = (rules.km if rotation is not None else 0.0) if paper else (t.km or 0.0)
         try:
             targets.append(Target(t.frame, np.array(t.position), rotation, kf, km, t.level, t.name))
@@ -250,7 +252,9 @@ def load_problems(path: str | Path) -> list[Problem]:
         document = ProblemFile.model_validate(raw)
     except ValidationError as exc:
         raise ProblemFileError(path, _structure_issues(exc, raw)) from None
-    issues, problems, cache = [], [], {}
+    issues: list[FileIssue] = []
+    problems: list[Problem] = []
+    cache: dict[tuple[str, str], Robot] = {}
     ids: set[str] = set()
     for index, spec in enumerate(document.problems):
         label = f"{spec.id!r} (problems[{index}])"

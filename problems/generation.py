@@ -52,6 +52,7 @@ ROUND_DECIMALS = 12
 CONFLICT_MARGIN = 0.05  # certified conflicts exceed the distance bound by 5 % of the reach
 BEYOND_REACH = (1.1, 1.3)  # unreachable targets at 1.1-1.3 x the frame's reach bound
 MAX_DRAWS = 2000  # rejection-sampling cap for certified conflicts
+StartChoice = Literal["random", "singular", "neutral", "mid"]  # how a family picks q0
 
 
 @dataclass(frozen=True)
@@ -232,7 +233,7 @@ class Family:
 
     name: ClassVar[str]
     description: ClassVar[str]
-    q0: ClassVar[Literal["random", "singular", "neutral", "mid"]] = "random"
+    q0: ClassVar[StartChoice] = "random"
     tolerance: ClassVar[Literal["ikbench", "tracik"]] = "ikbench"
     rule_levels: ClassVar[tuple[int, ...] | None] = None
     max_iter: ClassVar[int] = 500

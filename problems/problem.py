@@ -44,9 +44,10 @@ class Problem:
     robot: Robot
     targets: tuple[Target, ...]
     q0: np.ndarray
-    stopping: StoppingRule | None = None
+    # None (the default) is resolved in __post_init__: a constructed Problem always has both.
+    stopping: StoppingRule = None  # type: ignore[assignment]
     max_iter: int = 1000
-    damping: float | None = None
+    damping: float = None  # type: ignore[assignment]
     family: str = ""
     tags: tuple[str, ...] = ()
     seed: int | None = None

@@ -367,7 +367,8 @@ def solve_reference(problem: Problem, settings: ReferenceSettings | None = None)
                 *(q for q in polished if _feasible(energies, problem, q, optimum)),
             ]
         values = [energies.energy(q, level) for q in solved]
-        optimum.append(known[level] if known[level] is not None else min(values))
+        known_value = known[level]
+        optimum.append(known_value if known_value is not None else min(values))
         order = np.argsort(values, kind="stable")
         keep = [solved[i] for i in order if _feasible(energies, problem, solved[i], optimum)]
         if not keep:  # a known optimum was not attained: stop, lower levels unknown
@@ -627,18 +628,19 @@ def _polished_best_known(
     scipy_valid = True
     last_unknown = max(level for level, value in enumerate(known) if value is None)
     for level in range(problem.n_levels):
-        if level > last_unknown:  # known from here on: nothing to polish
-            optimum.append(float(known[level]))
+        known_value, scipy_value = known[level], scipy[level]
+        if level > last_unknown and known_value is not None:  # known from here on: no polish
+            optimum.append(float(known_value))
             source.append(KNOWN_SOURCE)
             continue
         pool = [(label, _attain(energies, problem, level, optimum, x, settings.max_iter))
                 for label, x in pool]  # fmt: skip
         pool = [(label, x) for label, x in pool if _feasible(energies, problem, x, optimum)]
         values = [energies.energy(x, level) for _, x in pool]
-        if known[level] is not None:
-            best, origin = float(known[level]), KNOWN_SOURCE
-        elif scipy_valid and scipy[level] is not None:
-            best, origin = float(scipy[level]), SCIPY_SOURCE
+        if known_value is not None:
+            best, origin = float(known_value), KNOWN_SOURCE
+        elif scipy_valid and scipy_value is not None:
+            best, origin = float(scipy_value), SCIPY_SOURCE
         else:
             best, origin = math.inf, ""
         if known[level] is None and values and min(values) < best:

@@ -106,10 +106,17 @@ class StoppingRule:
             for level in self.levels:
                 if not level_energy[level] < self.energy_tol:
                     return False
-        if self.position_tol is not None and not (position_error <= self.position_tol).all():
-            return False
+        if self.position_tol is not None:
+            if position_error is None:
+                raise ValueError("is_met: position_error is needed for a position tolerance")
+            if not bool(np.all(position_error <= self.position_tol)):
+                return False
         tol = self.orientation_tol_rad
-        return tol is None or bool((orientation_error_rad <= tol).all())
+        if tol is None:
+            return True
+        if orientation_error_rad is None:
+            raise ValueError("is_met: orientation_error_rad is needed for an orientation tolerance")
+        return bool(np.all(orientation_error_rad <= tol))
 
     def describe(self, length_unit: str | None = None) -> str:
         """Stable one-line description, e.g. ``V[0]<0.1`` or ``pos[0,1]<=0.0001m & ...``.

@@ -212,8 +212,8 @@ def _postures(section: Section, results: pd.DataFrame) -> Section:
     styles = plots.method_styles(results)
     rows = _one_multiplier_variant(rows)
     for problem_id, group in rows.groupby("problem_id", sort=False):
-        poses = {str(r["method_label"]): posture(r) for _, r in group.iterrows()}
-        poses = {label: pose for label, pose in poses.items() if pose is not None}
+        found = {str(r["method_label"]): posture(r) for _, r in group.iterrows()}
+        poses = {label: pose for label, pose in found.items() if pose is not None}
         if not poses:
             continue
         fig = plots.postures(poses, styles, initial=posture(group.iloc[0], "q0"))

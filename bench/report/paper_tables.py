@@ -64,7 +64,8 @@ def _iterations_by_test(rows: pd.DataFrame) -> dict[str, float | None]:
     if any(v is None for v in values):
         out["average"] = None
     else:
-        out["average"] = math.nan if any(math.isnan(v) for v in values) else float(np.mean(values))
+        known = [v for v in values if v is not None]
+        out["average"] = math.nan if any(math.isnan(v) for v in known) else float(np.mean(known))
     return out
 
 
@@ -89,10 +90,10 @@ def table2(results: pd.DataFrame, alphas: tuple[float, ...] = TABLE2_ALPHAS) -> 
     not run; ``diff`` = ours - paper.
     """
     rows = paper_rows(results)
-    columns: dict[tuple[str, str], dict[str, float]] = {}
+    columns: dict[tuple[str, str], dict[str, float | None]] = {}
 
-    def add(label: str, published: dict[str, float], ours: dict[str, float]) -> None:
-        columns[(label, "paper")] = published
+    def add(label: str, published: dict[str, float], ours: dict[str, float | None]) -> None:
+        columns[(label, "paper")] = dict(published)
         columns[(label, "ours")] = ours
         columns[(label, "diff")] = {k: _minus(ours[k], published[k]) for k in ROW_NAMES}
 

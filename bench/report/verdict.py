@@ -290,7 +290,7 @@ def paper_verdict(results: pd.DataFrame) -> str:
         if run:
             fewer = all(not math.isfinite(v) or ours < v for v in run.values())
             finite = {a: v for a, v in run.items() if math.isfinite(v)}
-            best = min(finite, key=finite.get) if finite else None
+            best = min(finite, key=finite.__getitem__) if finite else None
             best_text = (
                 f"; the multiplier's best is {finite[best]:.2f} at α = {best:g}" if best else ""
             )

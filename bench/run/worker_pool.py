@@ -166,7 +166,8 @@ class WorkerPool:
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         methods = mp.get_all_start_methods()
-        self._context = mp.get_context(start_method or ("fork" if "fork" in methods else None))
+        # typeshed's BaseContext lacks Process; every concrete context has it
+        self._context: Any = mp.get_context(start_method or ("fork" if "fork" in methods else None))
         self.workers = workers
         self.time_limit_s = time_limit_s
         self.setup = setup or WorkerSetup.from_parent()
@@ -250,6 +251,7 @@ class WorkerPool:
             row = self._finished(worker, ready, now)
             if row is None:
                 continue
+            assert worker.index is not None  # set with the job by _dispatch
             finished = (worker.index, row, now - worker.started)
             if row is RETRY:
                 pending.append((worker.index, worker.job))

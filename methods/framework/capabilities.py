@@ -79,7 +79,7 @@ class Capabilities:
         kinds = "full pose and position" if self.position_only else "full pose"
         extras = [name for name in ("manifold", "floating_base") if getattr(self, name)]
         loop = "own compiled loop" if self.own_loop else "shared driver"
-        limits = self.joint_limits
+        limits: str = self.joint_limits
         if limits == "clamp":
             limits = "clamp (wrap where the robot's limit policy wraps)"
         return (

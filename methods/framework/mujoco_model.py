@@ -224,7 +224,10 @@ def _compile(robot: Robot) -> MujocoRobot:
         raise MujocoConversionError(
             f"robot {robot.name!r}: MuJoCo has nv={mj_model.nv}, Pinocchio nv={model.nv}"
         )
-    qpos_at, q_from, angle_at, cos_from = [], [], [], []
+    qpos_at: list[int] = []
+    q_from: list[int] = []
+    angle_at: list[int] = []
+    cos_from: list[int] = []
     pin_index = np.empty(model.nv, dtype=np.intp)
     for j in range(1, model.njoints):
         joint = model.joints[j]
@@ -243,15 +246,16 @@ def _compile(robot: Robot) -> MujocoRobot:
         q_from += list(joint.idx_q + order)
     sites = {frame.name: frame.name for frame in model.frames}
     free = bool(np.any(mj_model.jnt_type == int(mujoco.mjtJoint.mjJNT_FREE)))
-    qpos_at, q_from, angle_at, cos_from = (
-        np.array(index, dtype=np.intp) for index in (qpos_at, q_from, angle_at, cos_from)
-    )
+
+    def indices(values: list[int]) -> np.ndarray:
+        return np.array(values, dtype=np.intp)
+
     return MujocoRobot(
         mj_model,
-        qpos_at,
-        q_from,
-        angle_at,
-        cos_from,
+        indices(qpos_at),
+        indices(q_from),
+        indices(angle_at),
+        indices(cos_from),
         pin_index,
         sites,
         model,

@@ -82,7 +82,7 @@ class MethodProtocol(Protocol):
 
 
 @cache
-def _packages_distributions() -> dict[str, list[str]]:
+def _packages_distributions() -> Mapping[str, list[str]]:
     return metadata.packages_distributions()
 
 

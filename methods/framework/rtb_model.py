@@ -136,7 +136,7 @@ def _indexed_from_zero(ets: Any) -> Any:
     elements = [copy.deepcopy(element) for element in ets]
     for index, element in enumerate(e for e in elements if e.isjoint):
         element.jindex = index
-    return rtb.ETS(elements)
+    return rtb.ETS(elements)  # type: ignore[operator]  # the Toolbox's stubs call ETS a module
 
 
 def rtb_ets(robot: Robot, frame: str) -> Any:

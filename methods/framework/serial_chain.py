@@ -175,7 +175,11 @@ def _urdf_path(root: ET.Element, tip: str) -> tuple[str, list[str]] | None:
         joint = joints[link]
         if joint.get("type") != "fixed":
             moving.append(joint.get("name", ""))
-        link = joint.find("parent").get("link")  # type: ignore[union-attr]
+        parent = joint.find("parent")
+        parent_link = None if parent is None else parent.get("link")
+        if parent_link is None:  # a malformed joint: no chain through it
+            return None
+        link = parent_link
     return link, moving[::-1]
 
 
