@@ -7,9 +7,9 @@ unitless for ``chan`` and in m^2 (= rad^2) otherwise. Robot, query, stopping rul
 joint limits: :mod:`ikbench.methods.framework.rtb_model`.
 
 Measured defaults (``k="measured"``, :data:`MEASURED_K`): ``ikbench run --suite pose --robot
-panda --robot ur5 --count 50`` over k in 1, 1e-1, ..., 1e-5 for each damping (see the
-closing note of issue 11); the Toolbox's own default k = 1 fails at our tolerance for
-Sugihara and Wampler (their step stalls: W_n dominates J^T J near the solution).
+panda --robot ur5 --count 50`` over k in 1, 1e-1, ..., 1e-5 for each damping (the chosen
+k's success rates are in ``docs/peers.md``); the Toolbox's own default k = 1 fails at our
+tolerance for Sugihara and Wampler (their step stalls: W_n dominates J^T J near the solution).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The readable NumPy formulation of the compiled methods: the test oracle.
 
-This is the code the methods ran before their iterations were compiled (issue 15), kept
+This is the code the methods ran before their iterations were compiled (numba), kept
 here, and only here, so that tests can check that the compiled kernels give the same
 iterates: the stack's e and J from Pinocchio's frame calls and ``pin.log3``, the Python
 driver loop with its limit policy, the damped step with LAPACK ``dposv``, the zeta schedule,

@@ -1,4 +1,4 @@
-"""The default limit policy (issue 11): on the built-in robots a revolute joint whose range
+"""The default limit policy: on the built-in robots a revolute joint whose range
 spans at least 2 pi wraps modulo 2 pi into its range; every other bounded joint clamps."""
 
 from __future__ import annotations

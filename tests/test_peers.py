@@ -1,4 +1,4 @@
-"""The peers (issue 11): the Robotics Toolbox's solvers, TRAC-IK and pink on ikbench's
+"""The peers: the Robotics Toolbox's solvers, TRAC-IK and pink on ikbench's
 robots and problems, judged by the common evaluator."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Executors, resumable runs, time limits and crash isolation (issue 7)."""
+"""Executors, resumable runs, time limits and crash isolation."""
 
 from __future__ import annotations
 
