@@ -367,7 +367,8 @@ def solve_reference(problem: Problem, settings: ReferenceSettings | None = None)
                 *(q for q in polished if feasible(energies, problem, q, optimum)),
             ]
         values = [energies.energy(q, level) for q in solved]
-        optimum.append(known[level] if known[level] is not None else min(values))
+        known_value = known[level]
+        optimum.append(known_value if known_value is not None else min(values))
         order = np.argsort(values, kind="stable")
         keep = [solved[i] for i in order if feasible(energies, problem, solved[i], optimum)]
         if not keep:  # a known optimum was not attained: stop, lower levels unknown
