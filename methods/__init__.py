@@ -1,78 +1,76 @@
-"""IK methods that solve ikbench problems: one module per method in this folder; what they
-are built on (protocol, driver, registry, plugins, shared building blocks) is in
-:mod:`ikbench.methods.framework`."""
+"""IK methods that solve ikbench problems: one module per method in this folder, each
+declaring everything about itself; what they are built on (the method interface, driver,
+registry, plugins, shared building blocks) is in :mod:`ikbench.methods.framework`.
 
-from ikbench.methods.dls_nullspace import DlsNullspace
-from ikbench.methods.framework.driver import Step, iterate
-from ikbench.methods.framework.plugins import PluginError, load_plugins
-from ikbench.methods.framework.protocol import (
+Importing this package registers every method module of it
+(:func:`ikbench.methods.framework.registry.load_builtin_methods`, the discovery plugins go
+through too); their public names stay reachable here, e.g. ``ikbench.methods.SpringZeta``.
+"""
+
+import sys
+from typing import Any
+
+from ikbench.methods.framework.driver import PluginDeprecationWarning, Step, iterate
+from ikbench.methods.framework.interface import (
+    EVERY_SUITE,
+    PLUGIN_API_VERSION,
+    FigureStyle,
     Method,
+    MethodInfo,
     MethodParameterError,
     MethodProtocol,
     Parameter,
+    method_info,
 )
+from ikbench.methods.framework.plugins import PluginError, load_plugins
 from ikbench.methods.framework.registry import (
     MethodVariant,
     UnknownMethodError,
+    builtin_methods,
+    builtin_module_names,
     get_method_class,
+    load_builtin_methods,
     method_origin,
     parse_method_spec,
     register_method,
     registered_methods,
 )
-from ikbench.methods.hqp import Hqp
-from ikbench.methods.mink_qp import MinkQp
-from ikbench.methods.multiplier import Multiplier
-from ikbench.methods.pink_qp import PinkQp
-from ikbench.methods.rtb_gn import RtbGn
-from ikbench.methods.rtb_lm import RtbLm
-from ikbench.methods.rtb_nr import RtbNr
-from ikbench.methods.spring import Spring
-from ikbench.methods.spring_zeta import SpringZeta, next_zeta
-from ikbench.methods.tracik import TracIk
 
-BUILTIN_METHODS: tuple[type[MethodProtocol], ...] = (
-    Spring,
-    SpringZeta,
-    Multiplier,
-    DlsNullspace,
-    MinkQp,
-    Hqp,
-    PinkQp,
-    RtbLm,
-    RtbNr,
-    RtbGn,
-    TracIk,
-)
-for _method in BUILTIN_METHODS:
-    register_method(_method)
+load_builtin_methods()
+
+
+def __getattr__(name: str) -> Any:
+    """A public class or function defined in one of the built-in method modules
+    (``SpringZeta``, ``next_zeta``, ...), found by name."""
+    if not name.startswith("_"):
+        for module_name in builtin_module_names():
+            module = sys.modules[module_name]
+            found = getattr(module, name, None)
+            if found is not None and getattr(found, "__module__", "") == module_name:
+                return found
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = (
-    "BUILTIN_METHODS",
-    "DlsNullspace",
-    "Hqp",
+    "EVERY_SUITE",
+    "PLUGIN_API_VERSION",
+    "FigureStyle",
     "Method",
+    "MethodInfo",
     "MethodParameterError",
     "MethodProtocol",
     "MethodVariant",
-    "MinkQp",
-    "Multiplier",
     "Parameter",
-    "PinkQp",
+    "PluginDeprecationWarning",
     "PluginError",
-    "RtbGn",
-    "RtbLm",
-    "RtbNr",
-    "Spring",
-    "SpringZeta",
     "Step",
-    "TracIk",
     "UnknownMethodError",
+    "builtin_methods",
     "get_method_class",
     "iterate",
     "load_plugins",
+    "method_info",
     "method_origin",
-    "next_zeta",
     "parse_method_spec",
     "register_method",
     "registered_methods",

@@ -66,6 +66,7 @@ from __future__ import annotations
 import numpy as np
 
 from ikbench.methods.framework.capabilities import Capabilities
+from ikbench.methods.framework.compiled import CompiledMethod
 from ikbench.methods.framework.damped_step import cholesky_solve
 from ikbench.methods.framework.driver import (
     CONTINUE,
@@ -76,7 +77,7 @@ from ikbench.methods.framework.driver import (
     iterate_compiled,
     method_buffers,
 )
-from ikbench.methods.framework.protocol import Parameter
+from ikbench.methods.framework.interface import EVERY_SUITE, FigureStyle, MethodInfo, Parameter
 from ikbench.methods.framework.small_linalg import (
     householder_qr,
     jacobi_svd,
@@ -88,7 +89,6 @@ from ikbench.methods.framework.small_linalg import (
     subtract_row_space_qr,
     svd_work_size,
 )
-from ikbench.methods.framework.warmup import CompiledMethod
 from ikbench.problems import Problem, Result, TaskStack
 from ikbench.problems.compiled import fseg, inline, iseg, jit
 from ikbench.problems.kinematics import DIMS, LEVEL_ENERGY, E, J
@@ -310,6 +310,14 @@ class DlsNullspace(CompiledMethod):
 
     name = "dls_nullspace"
     description = "damped least squares, null-space priority (Siciliano-Slotine 1991)"
+    info = MethodInfo(
+        role="baseline",
+        rank=40,
+        suites=(EVERY_SUITE,),
+        style=FigureStyle("#009E73", "^", "-"),
+        compiled=True,
+        speed_goal=5.0,
+    )
     capabilities = Capabilities(priorities="strict")
     parameters = {
         "variant": Parameter(

@@ -62,7 +62,13 @@ from scipy.sparse import csc_matrix
 
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
-from ikbench.methods.framework.protocol import Method, Parameter
+from ikbench.methods.framework.interface import (
+    EVERY_SUITE,
+    FigureStyle,
+    Method,
+    MethodInfo,
+    Parameter,
+)
 from ikbench.methods.framework.weighted_levels import WeightedLevels, qp_distributions
 from ikbench.problems import Problem, Result, TaskStack
 
@@ -156,6 +162,12 @@ class Hqp(Method):
 
     name = "hqp"
     description = "strict lexicographic hierarchical QP, one cascade per iteration"
+    info = MethodInfo(
+        role="baseline",
+        rank=60,
+        suites=(EVERY_SUITE,),
+        style=FigureStyle("#CC79A7", "v", "--"),
+    )
     capabilities = Capabilities(priorities="strict", joint_limits="constraint")
     parameters = {
         "solver": Parameter("daqp", "QP solver used through qpsolvers", QP_SOLVERS),

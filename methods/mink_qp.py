@@ -50,8 +50,14 @@ import numpy as np
 
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
+from ikbench.methods.framework.interface import (
+    EVERY_SUITE,
+    FigureStyle,
+    Method,
+    MethodInfo,
+    MethodParameterError,
+)
 from ikbench.methods.framework.mujoco_model import mujoco_robot
-from ikbench.methods.framework.protocol import Method, MethodParameterError
 from ikbench.methods.framework.weighted_levels import (
     qp_distributions,
     qp_parameters,
@@ -93,6 +99,12 @@ class MinkQp(Method):
 
     name = "mink"
     description = "mink QP differential IK on a MuJoCo copy of the robot"
+    info = MethodInfo(
+        role="baseline",
+        rank=50,
+        suites=(EVERY_SUITE,),
+        style=FigureStyle("#E69F00", "D", "-."),
+    )
     capabilities = Capabilities(priorities="weighted", joint_limits="constraint")
     parameters = qp_parameters("mink", MINK_SOLVERS, "global")
     distributions = ("mink", "mujoco")

@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ikbench.methods.framework.capabilities import Capabilities
+from ikbench.methods.framework.compiled import CompiledMethod
 from ikbench.methods.framework.damped_step import (
     DELTA_PARAMETER,
     N_DAMPED_SLOTS,
@@ -38,8 +39,7 @@ from ikbench.methods.framework.driver import (
     iterate_compiled,
     method_buffers,
 )
-from ikbench.methods.framework.protocol import Parameter
-from ikbench.methods.framework.warmup import CompiledMethod
+from ikbench.methods.framework.interface import EVERY_SUITE, FigureStyle, MethodInfo, Parameter
 from ikbench.problems import Problem, Result, TaskStack
 from ikbench.problems.compiled import exp3, fseg, iseg, jit, log3, matmul3, matmul3_transposed
 from ikbench.problems.kinematics import DESIRED, FRAME_ROTATION, SPRING, E
@@ -48,6 +48,9 @@ from ikbench.problems.kinematics import DESIRED, FRAME_ROTATION, SPRING, E
 # first row and whether it has an orientation; LAMBDA_POS: 3 values (length unit) and
 # LAMBDA_ROT: a rotation (row-major) per such target; WORK: alpha, then scratch.
 CONSTRAINED, LAMBDA_POS, LAMBDA_ROT, E_PRIME, WORK = range(N_DAMPED_SLOTS, N_DAMPED_SLOTS + 5)
+
+# The gains alpha of the paper suite's multiplier sweep (the alpha figure): 0.2, 0.3, ..., 1.2.
+PAPER_ALPHAS = tuple(round(0.1 * k, 1) for k in range(2, 13))
 
 
 @jit
@@ -119,6 +122,14 @@ class Multiplier(CompiledMethod):
 
     name = "multiplier"
     description = "Sugihara's multiplier method with gain alpha (Eq. 31-32, 41)"
+    info = MethodInfo(
+        role="paper",
+        rank=30,
+        suites={"paper": tuple(f"multiplier:alpha={a}" for a in PAPER_ALPHAS), EVERY_SUITE: ()},
+        style=FigureStyle("#0072B2", "s", "-"),
+        compiled=True,
+        speed_goal=4.0,
+    )
     capabilities = Capabilities(priorities="strict")
     parameters = {
         "alpha": Parameter(

@@ -37,7 +37,12 @@ from pink.tasks import FrameTask
 
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
-from ikbench.methods.framework.protocol import Method, MethodParameterError
+from ikbench.methods.framework.interface import (
+    EVERY_SUITE,
+    Method,
+    MethodInfo,
+    MethodParameterError,
+)
 from ikbench.methods.framework.weighted_levels import (
     qp_distributions,
     qp_parameters,
@@ -88,6 +93,11 @@ class PinkQp(Method):
 
     name = "pink"
     description = "pink QP differential IK on the same Pinocchio model"
+    info = MethodInfo(
+        role="peer",
+        rank=70,
+        suites=(EVERY_SUITE,),
+    )
     capabilities = Capabilities(priorities="weighted", joint_limits="constraint")
     parameters = qp_parameters("pink", PINK_SOLVERS, "Tikhonov")
     distributions = ("pin-pink",)

@@ -5,6 +5,7 @@ stopping rule, loop and joint limits: :mod:`ikbench.methods.framework.rtb_model`
 
 from __future__ import annotations
 
+from ikbench.methods.framework.interface import EVERY_SUITE, MethodInfo
 from ikbench.methods.framework.rtb_model import RtbMethod, loop_parameters, pinv_parameters
 
 
@@ -13,5 +14,10 @@ class RtbGn(RtbMethod):
 
     name = "rtb_gn"
     description = "Robotics Toolbox ik_GN (C++ Gauss-Newton), one pose, own loop"
+    info = MethodInfo(
+        role="peer",
+        rank=100,
+        suites=(EVERY_SUITE,),
+    )
     solver = "ik_GN"
     parameters = {**pinv_parameters(), **loop_parameters()}

@@ -7,8 +7,8 @@ unitless for ``chan`` and in m^2 (= rad^2) otherwise. Robot, query, stopping rul
 joint limits: :mod:`ikbench.methods.framework.rtb_model`.
 
 Measured defaults (``k="measured"``, :data:`MEASURED_K`): ``ikbench run --suite pose --robot
-panda --robot ur5 --count 50`` over k in 1, 1e-1, ..., 1e-5 for each damping (see the
-closing note of issue 11); the Toolbox's own default k = 1 fails at our tolerance for
+panda --robot ur5 --count 50`` over k in 1, 1e-1, ..., 1e-5 for each damping (the rates
+are in ``docs/peers.md``); the Toolbox's own default k = 1 fails at our tolerance for
 Sugihara and Wampler (their step stalls: W_n dominates J^T J near the solution).
 """
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ikbench.methods.framework.protocol import Parameter
+from ikbench.methods.framework.interface import EVERY_SUITE, MethodInfo, Parameter
 from ikbench.methods.framework.rtb_model import RtbMethod, loop_parameters
 
 LM_METHODS = ("chan", "sugihara", "wampler")
@@ -28,6 +28,11 @@ class RtbLm(RtbMethod):
 
     name = "rtb_lm"
     description = "Robotics Toolbox ik_LM (C++ Levenberg-Marquardt), one pose, own loop"
+    info = MethodInfo(
+        role="peer",
+        rank=80,
+        suites={EVERY_SUITE: ("rtb_lm", "rtb_lm:method=sugihara", "rtb_lm:method=wampler")},
+    )
     solver = "ik_LM"
     parameters = {
         "method": Parameter(

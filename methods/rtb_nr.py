@@ -6,6 +6,7 @@ joint limits: :mod:`ikbench.methods.framework.rtb_model`.
 
 from __future__ import annotations
 
+from ikbench.methods.framework.interface import EVERY_SUITE, MethodInfo
 from ikbench.methods.framework.rtb_model import RtbMethod, loop_parameters, pinv_parameters
 
 
@@ -14,5 +15,10 @@ class RtbNr(RtbMethod):
 
     name = "rtb_nr"
     description = "Robotics Toolbox ik_NR (C++ Newton-Raphson), one pose, own loop"
+    info = MethodInfo(
+        role="peer",
+        rank=90,
+        suites=(EVERY_SUITE,),
+    )
     solver = "ik_NR"
     parameters = {**pinv_parameters(), **loop_parameters()}

@@ -11,6 +11,7 @@ the total energy (QP1). The iteration after Pinocchio's pass is one compiled cal
 from __future__ import annotations
 
 from ikbench.methods.framework.capabilities import Capabilities
+from ikbench.methods.framework.compiled import CompiledMethod
 from ikbench.methods.framework.damped_step import (
     DELTA_PARAMETER,
     damped_segments,
@@ -25,7 +26,7 @@ from ikbench.methods.framework.driver import (
     iterate_compiled,
     method_buffers,
 )
-from ikbench.methods.framework.warmup import CompiledMethod
+from ikbench.methods.framework.interface import FigureStyle, MethodInfo
 from ikbench.problems import Problem, Result, TaskStack
 from ikbench.problems.compiled import fseg, jit
 from ikbench.problems.kinematics import LEVEL_ENERGY, SPRING, E
@@ -51,6 +52,14 @@ class Spring(CompiledMethod):
 
     name = "spring"
     description = "virtual springs, Levenberg-Marquardt joint damping, no priorities (Table 1)"
+    info = MethodInfo(
+        role="paper",
+        rank=10,
+        suites={"paper": ()},
+        style=FigureStyle("#000000", "X", ":"),
+        compiled=True,
+        speed_goal=4.0,
+    )
     capabilities = Capabilities(priorities="none")
     parameters = {
         "delta": DELTA_PARAMETER,

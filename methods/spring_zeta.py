@@ -32,6 +32,7 @@ import math
 import numpy as np
 
 from ikbench.methods.framework.capabilities import Capabilities
+from ikbench.methods.framework.compiled import CompiledMethod
 from ikbench.methods.framework.damped_step import (
     DELTA_PARAMETER,
     N_DAMPED_SLOTS,
@@ -48,8 +49,7 @@ from ikbench.methods.framework.driver import (
     iterate_compiled,
     method_buffers,
 )
-from ikbench.methods.framework.protocol import Parameter
-from ikbench.methods.framework.warmup import CompiledMethod
+from ikbench.methods.framework.interface import EVERY_SUITE, FigureStyle, MethodInfo, Parameter
 from ikbench.problems import Problem, Result, TaskStack
 from ikbench.problems.compiled import fseg, inline, iseg, jit
 from ikbench.problems.kinematics import LEVEL_ENERGY, ROW_LEVEL, SPRING, E
@@ -165,6 +165,14 @@ class SpringZeta(CompiledMethod):
 
     name = "spring_zeta"
     description = "proposed: virtual springs with zeta-shrunk low-priority springs (Eq. 33-34)"
+    info = MethodInfo(
+        role="proposed",
+        rank=20,
+        suites=(EVERY_SUITE,),
+        style=FigureStyle("#D55E00", "o", "-"),
+        compiled=True,
+        speed_goal=3.0,
+    )
     capabilities = Capabilities(priorities="weighted")
     parameters = {
         "zeta0": Parameter(

@@ -43,7 +43,7 @@ import numpy as np
 import pinocchio as pin
 
 from ikbench.methods.framework.capabilities import Capabilities
-from ikbench.methods.framework.protocol import Method, Parameter
+from ikbench.methods.framework.interface import EVERY_SUITE, Method, MethodInfo, Parameter
 from ikbench.methods.framework.rtb_model import kinematic_urdf
 from ikbench.methods.framework.serial_chain import serial_chain
 from ikbench.methods.framework.single_pose import TOLERANCE_MARGIN, norm_tolerances, single_pose
@@ -114,6 +114,11 @@ class TracIk(Method):
 
     name = "tracik"
     description = "TRAC-IK via pytracik (KDL + NLopt SQP, restarts within a time budget)"
+    info = MethodInfo(
+        role="peer",
+        rank=110,
+        suites=(EVERY_SUITE,),
+    )
     capabilities = Capabilities(
         max_frames=1,
         priorities="none",

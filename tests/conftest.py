@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import pytest
 
-from ikbench.bench.measure.benchmarks import SPEED_GOALS, BenchmarkCase, benchmark_problems
+from ikbench.bench.measure.benchmarks import BenchmarkCase, benchmark_problems, speed_goals
 from ikbench.bench.measure.speed import SpeedFigure, format_speed_table
 from ikbench.methods.framework.plugins import PluginError, load_plugins
 from ikbench.methods.framework.registry import MethodVariant, parse_method_spec, registered_methods
@@ -60,7 +60,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     group.addoption(
         "--ikbench-speed-goal-fail",
         action="store_true",
-        help="fail a per-iteration benchmark above its goal (SPEED_GOALS: multiples of the floor)",
+        help="fail a per-iteration benchmark above its goal (MethodInfo.speed_goal, x floor)",
     )
 
 
@@ -146,7 +146,7 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter, config: p
     terminalreporter.section("ikbench: time per iteration vs the Pinocchio floor")
     write(format_speed_table(figures))
     for figure in figures:
-        goal = SPEED_GOALS.get(figure.method)
+        goal = speed_goals().get(figure.method)
         if goal is not None:
             verdict = "met" if figure.ratio <= goal else "NOT met"
             write(

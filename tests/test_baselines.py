@@ -8,7 +8,7 @@ import pytest
 
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import solve_one
-from ikbench.methods.framework.protocol import MethodParameterError
+from ikbench.methods.framework.interface import MethodParameterError
 from ikbench.methods.framework.registry import parse_method_spec
 from ikbench.problems import (
     Problem,

@@ -15,8 +15,8 @@ from ikbench.bench.cli import main
 from ikbench.bench.cli.run import print_paper_tables
 from ikbench.bench.report import (
     family_sections,
+    figures,
     paper_sections,
-    plots,
     protocol_sections,
     speed_sections,
     verdict,
@@ -124,7 +124,7 @@ def shown(results) -> list[tuple[str, tuple, dict]]:
         for module in SECTION_MODULES:
             patch.setattr(module, "table_block", _recorder(store, module.table_block, "table"))
         for name in PLOTS:
-            patch.setattr(plots, name, _recorder(store, getattr(plots, name), name))
+            patch.setattr(figures, name, _recorder(store, getattr(figures, name), name))
         sections = [spec.build(results) for spec in (VERDICT, *RESULT_SECTIONS)]
     assert all(section.blocks for section in sections)
     return [item for item in store if not str(item[1][1:2]).startswith("('Coverage")]

@@ -17,14 +17,14 @@ from ikbench.bench.report.paper_tables import (
 )
 from ikbench.bench.results import results_frame
 from ikbench.bench.run.batch import run
-from ikbench.bench.run.plan import PAPER_METHODS
+from ikbench.bench.run.plan import default_method_specs
 from ikbench.methods import parse_method_spec
 from ikbench.problems import evaluate, paper_problems, singular_test_optimum_v1
 
 
 @pytest.fixture(scope="module")
 def paper_results() -> pd.DataFrame:
-    variants = [parse_method_spec(spec) for spec in PAPER_METHODS]
+    variants = [parse_method_spec(spec) for spec in default_method_specs("paper")]
     return results_frame(s.row for s in run(paper_problems(), variants, quiet=True))
 
 

@@ -24,7 +24,7 @@ from ikbench.bench.results import (
 )
 from ikbench.methods import parse_method_spec
 from ikbench.methods.framework import registry
-from ikbench.methods.framework.protocol import method_distributions
+from ikbench.methods.framework.interface import method_distributions
 
 PEERS = ("rtb_lm", "tracik", "pink")
 PEER_DISTRIBUTIONS = ("roboticstoolbox-python", "pytracik", "pin-pink", "numba")

@@ -15,12 +15,13 @@ import pytest
 from _report_data import run_paper
 
 from ikbench.bench.cli import main
-from ikbench.bench.report import plots
+from ikbench.bench.report import styles as report_styles
 from ikbench.bench.report.compare import IMPROVEMENT, REGRESSION, compare_runs
 from ikbench.bench.report.paper_tables import table2, table2_compact
 from ikbench.bench.report.verdict import hard_groups, paper_verdict, verdict_table
 from ikbench.bench.results import TRACES_NAME, read_results
 from ikbench.bench.run.batch import LineProgress
+from ikbench.bench.run.metadata import METHOD_STYLES, declared_styles
 
 
 def _rows(success: dict[str, list[bool]], times: dict[str, list[float]]) -> pd.DataFrame:
@@ -168,8 +169,8 @@ def test_compare_flags_a_deliberate_regression_and_nothing_between_identical_run
     assert main(["compare", str(run), str(tmp_path / "missing")]) == 2
 
 
-def test_every_method_keeps_its_style_and_sweeps_are_shades_of_it():
-    rows = pd.DataFrame(
+def _style_rows() -> pd.DataFrame:
+    return pd.DataFrame(
         {
             "method": ["spring_zeta", "multiplier", "multiplier", "dls_nullspace", "hqp", "x"],
             "method_label": [
@@ -183,15 +184,35 @@ def test_every_method_keeps_its_style_and_sweeps_are_shades_of_it():
             "non_default_params": [(), ("alpha",), (), (), (), ()],
         }
     )
-    styles = plots.method_styles(rows)
-    assert styles["spring_zeta"] == plots.FIXED_STYLES["spring_zeta"]
-    assert styles["multiplier:alpha=0.4"] == plots.FIXED_STYLES["multiplier"]  # the default
-    assert styles["multiplier:alpha=0.2"].marker == plots.FIXED_STYLES["multiplier"].marker
-    assert styles["multiplier:alpha=0.2"].color != plots.FIXED_STYLES["multiplier"].color
+
+
+def test_every_method_keeps_its_declared_style_and_sweeps_are_shades_of_it():
+    metadata = {METHOD_STYLES: declared_styles()}  # as run.json records them
+    declared = report_styles.declared_styles(metadata)
+    rows = report_styles.attach_declared_styles(_style_rows(), metadata)
+    styles = report_styles.method_styles(rows)
+    assert styles["spring_zeta"] == declared["spring_zeta"] == ("#D55E00", "o", "-")
+    assert declared["spring"] == ("#000000", "X", ":")  # the values the report always used
+    assert styles["multiplier:alpha=0.4"] == declared["multiplier"]  # the default
+    assert styles["multiplier:alpha=0.2"].marker == declared["multiplier"].marker
+    assert styles["multiplier:alpha=0.2"].color != declared["multiplier"].color
     same_look = {(s.color, s.marker, s.linestyle) for s in styles.values()}
     assert len(same_look) == len(styles)  # dls_nullspace and hqp never look alike
-    assert styles == plots.method_styles(rows.iloc[::-1])  # independent of row order
-    assert styles["x"].color not in {s.color for s in plots.FIXED_STYLES.values()}
+    assert styles == report_styles.method_styles(rows.iloc[::-1])  # independent of row order
+    assert styles["x"].color not in {s.color for s in declared.values()}
+
+
+def test_without_declared_styles_every_method_takes_a_distinct_palette_style():
+    styles = report_styles.method_styles(_style_rows())  # a CSV without run.json
+    defaults = [styles[label] for label in ("spring_zeta", "multiplier:alpha=0.4", "hqp", "x")]
+    assert len({(s.color, s.marker) for s in defaults}) == len(defaults)
+    assert all(s.color in report_styles.OKABE_ITO for s in defaults)
+
+
+def test_a_dash_pattern_survives_run_json():
+    metadata = {METHOD_STYLES: {"m": {"color": "#123456", "linestyle": [0, [5, 1, 1, 1]]}}}
+    assert report_styles.declared_styles(metadata)["m"] == ("#123456", "o", (0, (5, 1, 1, 1)))
+    assert report_styles.declared_styles({METHOD_STYLES: {"m": "red"}}) == {}
 
 
 def test_plain_progress_prints_lines_with_an_eta():

@@ -1,11 +1,20 @@
-"""``ikbench list``: methods with every parameter (default, description), and suites."""
+"""``ikbench list``: the plugin API version, the methods with their role, default suites and
+every parameter (default, description), and the suites."""
 
 from __future__ import annotations
 
 import argparse
 
 from ikbench.bench.cli.options import add_plugin_argument
-from ikbench.methods import Parameter, method_origin, registered_methods
+from ikbench.methods import (
+    EVERY_SUITE,
+    PLUGIN_API_VERSION,
+    MethodInfo,
+    Parameter,
+    method_info,
+    method_origin,
+    registered_methods,
+)
 from ikbench.methods.framework.capabilities import capabilities_of
 from ikbench.problems import SUITES
 
@@ -21,12 +30,23 @@ def _first_line(text: str | None) -> str:
     return (text or "").strip().splitlines()[0] if (text or "").strip() else ""
 
 
+def _declared(info: MethodInfo) -> str:
+    """``role peer; default on every suite; compiled; speed goal 3x floor``."""
+    suites = ", ".join("every suite" if s == EVERY_SUITE else s for s in info.suites)
+    parts = [f"role {info.role}", f"default on {suites}" if suites else "no default suite"]
+    parts += ["compiled"] if info.compiled else []
+    parts += [f"speed goal {info.speed_goal:g}x floor"] if info.speed_goal else []
+    return "; ".join(parts)
+
+
 def main(args: argparse.Namespace) -> int:
+    print(f"Plugin API {PLUGIN_API_VERSION}")
     print("Methods:")
     for name, cls in registered_methods().items():
         origin = method_origin(name)
         description = getattr(cls, "description", "") or _first_line(cls.__doc__)
         print(f"  {name}: {description}" + (f"  [plugin {origin}]" if origin else ""))
+        print(f"      {_declared(method_info(cls))}")
         print(f"      capabilities: {capabilities_of(cls).summary()}")
         for key, spec in dict(getattr(cls, "parameters", {}) or {}).items():
             if isinstance(spec, Parameter):

@@ -19,14 +19,19 @@ import numpy as np
 
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import Solve, judge_outcome, refused_solve
-from ikbench.methods import MethodVariant, parse_method_spec, registered_methods
+from ikbench.methods import MethodVariant, method_info, parse_method_spec, registered_methods
 from ikbench.problems import SUITES, Problem, build_suite, paper_problems
 
 BENCHMARK_SEED = 6  # fixed: the same sample on every run and machine
 PAPER_SUITE = "paper"
-# issue 15: time per iteration <= these multiples of the Pinocchio floor
-SPEED_GOALS = {"spring_zeta": 3.0, "spring": 4.0, "multiplier": 4.0, "dls_nullspace": 5.0}
 EXTRA_INFO_KEYS = ("problem_id", "family", "robot", "method", "status", "verified", "iterations")
+
+
+def speed_goals() -> dict[str, float]:
+    """Each registered method's goal for its time per iteration, as a multiple of the
+    Pinocchio floor (its declared ``MethodInfo.speed_goal``; methods without one left out)."""
+    goals = {name: method_info(cls).speed_goal for name, cls in registered_methods().items()}
+    return {name: goal for name, goal in goals.items() if goal is not None}
 
 
 def paper_tests() -> list[Problem]:

@@ -16,10 +16,11 @@ import pandas as pd
 
 from ikbench.bench.run.floor import floor_time_per_iteration
 from ikbench.bench.run.job import Job
-from ikbench.bench.run.plan import PEER_METHODS
+from ikbench.bench.run.plan import default_method_specs
 from ikbench.bench.run.solve import solve_one
 from ikbench.methods import MethodVariant, UnknownMethodError, get_method_class, parse_method_spec
 from ikbench.methods.framework.capabilities import capabilities_of
+from ikbench.methods.framework.warmup import compiled_method_names
 from ikbench.problems import ROBOTS, SUITES, Problem, Status, build_suite, paper_problems
 
 SPEED_PROBLEM_ID = "paper/singular"  # runs the full 1000 iterations: setup is amortized
@@ -115,14 +116,19 @@ SPRING_ZETA_SPEC = "spring_zeta"
 MINK_SPEC = "mink:solver=daqp"
 PINK_SPEC = "pink:solver=daqp"
 RATIO_SUITES: tuple[str, ...] = ("paper", "reachable")
-COMPILED_SPECS = ("spring_zeta", "spring", "multiplier", "dls_nullspace")
-# The peers beside spring_zeta on TRAC-IK's protocol (issue 11): one pose, Panda and UR5.
-PEER_SPECS: tuple[str, ...] = (
-    SPRING_ZETA_SPEC,
-    *(spec for spec in PEER_METHODS if spec != "pink"),
-    PINK_SPEC,
-)
 PEER_SUITE, PEER_ROBOTS, PEER_COUNT = "pose", ("panda", "ur5"), 10
+
+
+def compiled_specs() -> tuple[str, ...]:
+    """The methods that declare compiled kernels, tightest speed goal first."""
+    return compiled_method_names()
+
+
+def peer_specs() -> tuple[str, ...]:
+    """spring_zeta, then the peers' default variants on TRAC-IK's protocol (one pose, Panda
+    and UR5), pink with daqp."""
+    peers = default_method_specs(PEER_SUITE, role="peer")
+    return (SPRING_ZETA_SPEC, *(spec for spec in peers if spec != "pink"), PINK_SPEC)
 
 
 def available_variants(specs: Sequence[str]) -> tuple[list[MethodVariant], list[str]]:
@@ -216,7 +222,7 @@ def speed_report(repeat: int = 5) -> str:
     A method or suite that is not registered is skipped with a note.
     """
     variants, notes = available_variants([SPRING_ZETA_SPEC, MINK_SPEC])
-    compiled, more = available_variants(COMPILED_SPECS)
+    compiled, more = available_variants(compiled_specs())
     pink, missing_pink = available_variants([PINK_SPEC])
     per_iteration = [*compiled, *variants[1:], *pink]
     parts = [format_speed_table(measure_speed(per_iteration, repeat=repeat))]
@@ -228,7 +234,7 @@ def speed_report(repeat: int = 5) -> str:
     if len(variants) == 2 and suites:
         parts += ["\nMedian solve time ratios (best of 3 per problem)"]
         parts += [solve_time_ratios(variants[1], variants[0], suites, repeat=min(repeat, 3))]
-    peers, missing = available_variants(PEER_SPECS)
+    peers, missing = available_variants(peer_specs())
     notes += missing
     if PEER_SUITE in SUITES and len(peers) > 1:
         parts += [

@@ -12,7 +12,7 @@ import pandas as pd
 from markupsafe import Markup
 
 from ikbench.bench.report.applicable import applicable, not_applicable_note
-from ikbench.bench.report.plots import to_svg
+from ikbench.bench.report.figures import to_svg
 
 NO_DATA = "No data in this run"
 BlockKind = Literal["figure", "table", "note", "nodata"]

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ikbench.bench.report import plots
+from ikbench.bench.report import figures
 from ikbench.bench.report.blocks import Section, SectionSpec, figure_block, note_block, table_block
 from ikbench.bench.report.profiles import (
     PROFILE_METRICS,
@@ -17,6 +17,7 @@ from ikbench.bench.report.profiles import (
     performance_ratios,
     tau_grid,
 )
+from ikbench.bench.report.styles import method_styles
 from ikbench.bench.report.summary import SGM_SHIFT_S, coverage_matrix, summary_table
 
 CONFLICT_FAMILY = "conflict"
@@ -168,12 +169,12 @@ def _profiles(section: Section, results: pd.DataFrame) -> Section:
                 )
             )
             continue
-        styles = plots.method_styles(results)
+        styles = method_styles(results)
         caption = (
             f"Family {family}: fraction of its {n_problems} problems [–] solved within τ × the "
             "best method's wall time [s] (left) and iterations [–] (right), τ [–] log scale"
         )
-        fig = plots.profiles(curves, styles, n_problems)
+        fig = figures.profiles(curves, styles, n_problems)
         section.blocks.append(figure_block(fig, caption, heading=f"Family: {family}"))
     if not section.blocks:
         return section.nodata("the CSV has no rows")
@@ -196,7 +197,7 @@ def _tolerance(section: Section, results: pd.DataFrame) -> Section:
             errors["level-0 orientation error tolerance τ [deg]"] = {
                 label: g["rot_err_deg_l0"].to_numpy(dtype=float) for label, g in by_label.items()
             }
-        fig = plots.tolerance_curves(errors, plots.method_styles(results))
+        fig = figures.tolerance_curves(errors, method_styles(results))
         caption = (
             f"Family {family}: fraction of solves [–] whose level-0 position error [mm] "
             "(and orientation error [deg], right) is within the tolerance τ, log scale"
@@ -252,7 +253,7 @@ def _gap(section: Section, results: pd.DataFrame) -> Section:
     }
     section.blocks.append(
         figure_block(
-            plots.gap_boxes(gaps, units, plots.method_styles(results)),
+            figures.gap_boxes(gaps, units, method_styles(results)),
             "Level-1 energy gap V2 − V2* [energy unit of the problem] per method and robot, "
             "verified conflict solves (symlog scale; 0 = the reference optimum)",
         )

@@ -18,6 +18,7 @@ from ikbench.bench.report import (
     verdict,
 )
 from ikbench.bench.report.blocks import Section, SectionSpec, note_block, table_block
+from ikbench.bench.report.styles import METHOD_STYLES, attach_declared_styles
 from ikbench.bench.report.summary import write_summary
 from ikbench.bench.results import (
     ENV_COLUMN,
@@ -75,6 +76,8 @@ def _csv_facts(results: pd.DataFrame, source: str) -> dict[str, str]:
 
 EVERY_METHOD = "every method"
 PROVENANCE_KEYS = ("versions", "environments")
+# run.json keys the metadata table leaves out: shown in their own tables, or in the figures.
+NOT_FACTS = (*PROVENANCE_KEYS, METHOD_STYLES)
 
 
 def known_environments(
@@ -172,7 +175,7 @@ def metadata_section(
         )
         facts: dict[str, Any] = {}
     else:
-        facts = {k: v for k, v in metadata.items() if k not in PROVENANCE_KEYS}
+        facts = {k: v for k, v in metadata.items() if k not in NOT_FACTS}
     facts = {**{k: _format_fact(v) for k, v in facts.items()}, **_csv_facts(results, source)}
     table = pd.DataFrame({"field": list(facts), "value": list(facts.values())})
     section.blocks.append(
@@ -228,9 +231,11 @@ def render_report(
     source: str = "results.csv",
     workers: int = 1,
 ) -> str:
-    """The report as one HTML string (no external resource)."""
+    """The report as one HTML string (no external resource); the figures draw each method in
+    the style run.json declares for it (``metadata``; :mod:`ikbench.bench.report.styles`)."""
     date = (metadata or {}).get("date_utc", "date unknown")
     subtitle = f"{len(results)} solves from {source}; run of {date}"
+    results = attach_declared_styles(results, metadata)
     sections = build_sections(results, metadata, source, workers)
     return render_page(REPORT_TITLE, subtitle, sections, source)
 

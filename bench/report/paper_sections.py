@@ -11,7 +11,7 @@ import re
 import numpy as np
 import pandas as pd
 
-from ikbench.bench.report import plots
+from ikbench.bench.report import figures
 from ikbench.bench.report.blocks import Section, SectionSpec, figure_block, note_block, table_block
 from ikbench.bench.report.paper_tables import (
     PAPER_TESTS,
@@ -23,6 +23,7 @@ from ikbench.bench.report.paper_tables import (
     table2,
     table2_compact,
 )
+from ikbench.bench.report.styles import method_styles
 
 PAPER_FAMILY = "paper"
 RULE_COLUMNS = [
@@ -102,7 +103,7 @@ def _alpha(section: Section, results: pd.DataFrame) -> Section:
     caps = {t: float(rows.loc[rows["test"] == t, "max_iter"].max()) for t in per_test.index}
     proposed = table2(results)[("proposed", "ours")].to_dict()
     rule = rule_text(rows)
-    fig = plots.alpha_iterations(per_test, caps, proposed, PUBLISHED_MULTIPLIER, rule)
+    fig = figures.alpha_iterations(per_test, caps, proposed, PUBLISHED_MULTIPLIER, rule)
     section.blocks.append(
         figure_block(
             fig,
@@ -131,14 +132,14 @@ def _convergence(section: Section, results: pd.DataFrame) -> Section:
     rows = paper_family(results)
     if rows.empty or "trace_energy_l0" not in rows:
         return section.nodata("no per-iteration energy traces of paper problems in the CSV")
-    styles = plots.method_styles(results)
+    styles = method_styles(results)
     for problem_id, group in _one_multiplier_variant(rows).groupby("problem_id", sort=False):
         traces = _traces(group)
         if not traces:
             continue
         threshold = energy_threshold(group.iloc[0])
         unit = energy_unit(group)
-        fig = plots.convergence(traces, styles, threshold, unit)
+        fig = figures.convergence(traces, styles, threshold, unit)
         caption = (
             f"{problem_id}: spring energies V1 (level 0) and V2 (level 1) [{unit}, log] against "
             "iteration k [–, log beyond 10], one line per method (the multiplier at its "
@@ -151,7 +152,7 @@ def _convergence(section: Section, results: pd.DataFrame) -> Section:
     return section
 
 
-def posture(row: pd.Series, which: str = "final") -> plots.Posture | None:
+def posture(row: pd.Series, which: str = "final") -> figures.Posture | None:
     """The row's posture at q0 (``which="q0"``) or at the final q, as recorded by the run;
     None when the row holds none."""
     points = row.get(f"posture_{which}_mm")
@@ -160,7 +161,7 @@ def posture(row: pd.Series, which: str = "final") -> plots.Posture | None:
         return None
     n = int(row["n_targets"])
     targets = [row.get(f"t{i}_target_mm") for i in range(n)]
-    return plots.Posture(
+    return figures.Posture(
         points_mm=points.reshape(-1, 3),
         parents=parents,
         targets_mm=np.array(
@@ -190,8 +191,8 @@ def _singular_table(rows: pd.DataFrame) -> pd.DataFrame:
 def _target_legend(group: pd.DataFrame) -> str:
     row = group.iloc[0]
     parts = []
-    for i, marker in zip(range(int(row["n_targets"])), plots.TARGET_MARKERS, strict=False):
-        glyph = plots.MARKER_GLYPHS[marker]
+    for i, marker in zip(range(int(row["n_targets"])), figures.TARGET_MARKERS, strict=False):
+        glyph = figures.MARKER_GLYPHS[marker]
         parts.append(
             f"{glyph} target {i + 1} (level {int(row[f't{i}_level'])}, frame {row[f't{i}_frame']})"
         )
@@ -209,14 +210,14 @@ def _postures(section: Section, results: pd.DataFrame) -> Section:
     rows = paper_family(results)
     if rows.empty:
         return section.nodata("no paper rows in the CSV")
-    styles = plots.method_styles(results)
+    styles = method_styles(results)
     rows = _one_multiplier_variant(rows)
     for problem_id, group in rows.groupby("problem_id", sort=False):
         poses = {str(r["method_label"]): posture(r) for _, r in group.iterrows()}
         poses = {label: pose for label, pose in poses.items() if pose is not None}
         if not poses:
             continue
-        fig = plots.postures(poses, styles, initial=posture(group.iloc[0], "q0"))
+        fig = figures.postures(poses, styles, initial=posture(group.iloc[0], "q0"))
         caption = (
             f"{problem_id}: final posture (joint origins and target frames at q_final_rad) in "
             f"the world x–z plane [mm], one panel per method; {_target_legend(group)}"

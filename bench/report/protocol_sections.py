@@ -9,9 +9,10 @@ from itertools import combinations
 import numpy as np
 import pandas as pd
 
-from ikbench.bench.report import plots
+from ikbench.bench.report import figures
 from ikbench.bench.report.blocks import Section, SectionSpec, figure_block, note_block, table_block
 from ikbench.bench.report.stats import paired_comparison, rate
+from ikbench.bench.report.styles import method_styles
 
 POSE_FAMILIES = ("pose", "pose-random-start")
 BUDGETS_MS = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0)
@@ -108,11 +109,11 @@ def _protocol(section: Section, results: pd.DataFrame) -> Section:
     rows = results[results["family"].isin(POSE_FAMILIES)]
     if rows.empty:
         return section.nodata("no 'pose' rows in the CSV (run --suite pose)")
-    styles = plots.method_styles(results)
+    styles = method_styles(results)
     for family, group in rows.groupby("family", sort=False):
         budgets = _budgets(group)
         panels = {robot: _curves(g, budgets) for robot, g in group.groupby("robot", sort=False)}
-        fig = plots.budget_curves(panels, budgets, styles)
+        fig = figures.budget_curves(panels, budgets, styles)
         caption = (
             f"Family {family}: fraction of queries [–] whose verified solve ended within the "
             "time budget [ms, log], per robot and method; bands: 95 % Wilson intervals"

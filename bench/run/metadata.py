@@ -14,6 +14,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from ikbench.methods import PLUGIN_API_VERSION, method_info, registered_methods
+
 
 def _version(name: str) -> str:
     try:
@@ -104,19 +106,34 @@ def provenance(environments: Mapping[str, Mapping[str, str]]) -> dict[str, Any]:
     }
 
 
+# run.json's key of the declared figure styles (the report reads it; it imports no method).
+METHOD_STYLES = "method_styles"
+
+
+def declared_styles() -> dict[str, dict[str, Any]]:
+    """``{method: {"color", "marker", "linestyle"}}`` of every registered method (built-in or
+    plugin) that declares a figure style (``MethodInfo.style``), in registry order. All of
+    them, not only the run's: the report gives the other methods colours none of these use."""
+    infos = {name: method_info(cls) for name, cls in registered_methods().items()}
+    return {name: info.style.as_json() for name, info in infos.items() if info.style}
+
+
 def run_metadata(
     environments: Mapping[str, Mapping[str, str]] | None = None, **extra: Any
 ) -> dict[str, Any]:
-    """Date, command line, commit, machine, and the library versions of the rows'
-    ``environments`` (:func:`provenance`)."""
+    """Date, command line, commit, machine, the plugin API version, the library versions of
+    the rows' ``environments`` (:func:`provenance`) and the methods' figure styles
+    (:func:`declared_styles`)."""
     return {
         "date_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "command": " ".join(["ikbench", *sys.argv[1:]]),
         "ikbench_version": _version("ikbench"),
+        "plugin_api_version": PLUGIN_API_VERSION,
         "commit": git_commit(),
         "machine": machine_description(),
         "python": platform.python_version(),
         **provenance(environments or {}),
+        METHOD_STYLES: declared_styles(),
         **extra,
     }
 

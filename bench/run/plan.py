@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from ikbench.bench.run.job import Attempts, Job
-from ikbench.methods import MethodVariant, parse_method_spec
+from ikbench.methods import MethodVariant, method_info, parse_method_spec, registered_methods
 from ikbench.problems import (
     DEFAULT_SUITES,
     ROBOTS,
@@ -26,34 +26,6 @@ class PlanError(IkBenchError, ValueError):
     """The run's selection cannot be planned (a bad count, a repeated file or job)."""
 
 
-MULTIPLIER_ALPHAS = tuple(round(0.1 * k, 1) for k in range(2, 13))  # 0.2, 0.3, ..., 1.2
-BASELINE_METHODS: tuple[str, ...] = ("dls_nullspace", "mink", "hqp")
-# The IK solvers practitioners use (issue 11); a problem outside a peer's capabilities (e.g.
-# two frames for the single-pose solvers) is a not_applicable row.
-PEER_METHODS: tuple[str, ...] = (
-    "pink",
-    "rtb_lm",
-    "rtb_lm:method=sugihara",
-    "rtb_lm:method=wampler",
-    "rtb_nr",
-    "rtb_gn",
-    "tracik",
-)
-PAPER_METHODS: tuple[str, ...] = (
-    "spring",
-    "spring_zeta",
-    *(f"multiplier:alpha={alpha}" for alpha in MULTIPLIER_ALPHAS),
-    *BASELINE_METHODS,
-    *PEER_METHODS,
-)
-# Methods run on every suite unless ``--method`` is given.
-GENERAL_METHODS: tuple[str, ...] = (
-    "spring_zeta",
-    "multiplier",
-    *BASELINE_METHODS,
-    *PEER_METHODS,
-)
-SUITE_METHODS: dict[str, tuple[str, ...]] = {"paper": PAPER_METHODS}
 ONE_START = Attempts()
 # Timing runs of every job faster than 10 ms, per run size (``--repeat`` overrides).
 TIMING_REPEATS: dict[str, int] = {"quick": 1, "standard": 3, "full": 1}
@@ -67,9 +39,20 @@ class SuiteProblem(NamedTuple):
     record_traces: bool = False
 
 
-def default_method_specs(suite: str) -> tuple[str, ...]:
-    """Method specs run on ``suite`` when the user names none."""
-    return SUITE_METHODS.get(suite, GENERAL_METHODS)
+def default_method_specs(suite: str, role: str | None = None) -> tuple[str, ...]:
+    """Method specs run on ``suite`` when the user names none: those each registered method
+    declares for it (:meth:`ikbench.methods.MethodInfo.default_specs`), in registry order.
+
+    Args:
+        suite: A suite name (``file:NAME`` for a problem file).
+        role: Only the methods of this role (``peer``, ...); None: every role.
+    """
+    specs: list[str] = []
+    for name, cls in registered_methods().items():
+        info = method_info(cls)
+        if role is None or info.role == role:
+            specs += info.default_specs(suite, name)
+    return tuple(specs)
 
 
 @dataclass(frozen=True)

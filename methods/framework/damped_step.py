@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ikbench.methods.framework.driver import DQ, N_LOOP_SLOTS, DampingNotPositiveDefiniteError
-from ikbench.methods.framework.protocol import Parameter
+from ikbench.methods.framework.interface import Parameter
 from ikbench.problems import Problem
 from ikbench.problems.compiled import fseg, inline, iseg, jit
 from ikbench.problems.kinematics import DIMS, J

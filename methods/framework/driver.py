@@ -4,7 +4,8 @@ the update on the configuration manifold, and the joint-limit policy of Section 
 Two ways in, with the same semantics:
 
 * :func:`iterate` runs a Python ``step(q, stack, level_energy, k) -> dq`` (plugins, the QP
-  baselines);
+  baselines); the form of plugin API 1.0, ``step(stack, level_energy, k)``, still runs in
+  2.0, with a :class:`PluginDeprecationWarning` once per step function (:func:`step_caller`);
 * :func:`iterate_compiled` runs a method whose whole iteration after Pinocchio's pass is one
   compiled kernel (the spring methods, the multiplier and ``dls_nullspace``): the kernel
   calls :func:`begin_iteration` (e, J, level energies into the trace, the stopping test,
@@ -15,7 +16,9 @@ Two ways in, with the same semantics:
 
 from __future__ import annotations
 
+import inspect
 import math
+import warnings
 from collections.abc import Callable, Iterable
 from typing import Any, Protocol
 
@@ -107,6 +110,84 @@ class Step(Protocol):
     ) -> np.ndarray: ...
 
 
+class PluginDeprecationWarning(DeprecationWarning):
+    """A plugin uses a form of the method interface that a later version will refuse."""
+
+
+class StepSignatureError(IkBenchError, ValueError):
+    """A step function cannot be called as ``step(q, stack, level_energy, k)``."""
+
+
+NEW_STEP = "step(q, stack, level_energy, k) -> dq"
+OLD_STEP = "step(stack, level_energy, k) -> dq"
+_POSITIONAL = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+# The verdict on each step function's signature, by its code object: a plugin's solve makes
+# a new closure per call, but they all share one code object, so the signature is read once.
+_step_forms: dict[Any, str | StepSignatureError] = {}
+
+
+def _code_of(step: Callable) -> Any:
+    """The code object that identifies ``step`` across closures and instances (or None)."""
+    function = getattr(step, "__func__", step)
+    code = getattr(function, "__code__", None)
+    if code is None:
+        code = getattr(type(step).__call__, "__code__", None)
+    return code
+
+
+def _step_form(step: Callable) -> str | StepSignatureError:
+    """``"new"`` (four positional arguments, or ``*args``), ``"old"`` (three: the 1.0 form),
+    else the error that names the signature expected."""
+    try:
+        parameters = list(inspect.signature(step).parameters.values())
+    except (TypeError, ValueError):  # no introspectable signature: call it the new way
+        return "new"
+    if any(p.kind is inspect.Parameter.VAR_POSITIONAL for p in parameters):
+        return "new"
+    positional = [p for p in parameters if p.kind in _POSITIONAL]
+    required = [p for p in positional if p.default is inspect.Parameter.empty]
+    if len(positional) >= 4 and len(required) <= 4:
+        return "new"
+    if len(positional) == 3:
+        return "old"
+    where = getattr(step, "__qualname__", type(step).__qualname__)
+    return StepSignatureError(
+        f"the step {where}{inspect.signature(step)} of iterate() cannot be called as "
+        f"{NEW_STEP} (plugin API 2.0)"
+    )
+
+
+def step_caller(step: Callable) -> Step:
+    """``step`` as :func:`iterate` calls it, ``step(q, stack, level_energy, k)``.
+
+    A step of the plugin API 1.0 form, ``step(stack, level_energy, k)``, is wrapped, with a
+    :class:`PluginDeprecationWarning` the first time its function is seen: it runs in 2.0
+    and will be refused in 2.1. The signature is read once per step function.
+
+    Raises:
+        StepSignatureError: ``step`` takes neither form (before any iteration).
+    """
+    code = _code_of(step)
+    form = _step_forms.get(code) if code is not None else None
+    if form is None:
+        form = _step_form(step)
+        if code is not None:
+            _step_forms[code] = form
+        if form == "old":
+            where = getattr(step, "__qualname__", type(step).__qualname__)
+            warnings.warn(
+                f"the step {where} of iterate() has the plugin API 1.0 signature {OLD_STEP}; "
+                f"since 2.0 it is {NEW_STEP} (the 1.0 form is refused from 2.1; CHANGELOG.md)",
+                PluginDeprecationWarning,
+                stacklevel=3,
+            )
+    if isinstance(form, StepSignatureError):
+        raise form
+    if form == "old":
+        return lambda q, stack, level_energy, k: step(stack, level_energy, k)
+    return step
+
+
 def iterate(
     problem: Problem,
     step: Step,
@@ -127,7 +208,12 @@ def iterate(
 
     Returns:
         A :class:`Result` whose ``iterations`` is the number of updates applied.
+
+    Raises:
+        StepSignatureError: ``step`` takes neither ``(q, stack, level_energy, k)`` nor the
+            deprecated ``(stack, level_energy, k)`` (:func:`step_caller`).
     """
+    step = step_caller(step)
     stack = stack or TaskStack(problem)
     robot = problem.robot
     max_iter = problem.max_iter

@@ -1,4 +1,4 @@
-"""Methods written outside this repository: discovery, loading and protocol checks.
+"""Methods written outside this repository: where plugin modules come from.
 
 A plugin adds methods without editing ikbench, in one of two ways:
 
@@ -8,15 +8,17 @@ A plugin adds methods without editing ikbench, in one of two ways:
   --ikbench-plugin MODULE``) or in the environment variable ``IKBENCH_PLUGINS``
   (``os.pathsep``-separated): an importable dotted name or the path of a ``.py`` file.
 
-A plugin module exposes its methods either explicitly, as a sequence ``IKBENCH_METHODS`` of
-classes, or implicitly: every class *defined in the module* that has ``name``,
-``parameters`` and ``solve`` is a method. The only contract is the method protocol of
-:mod:`ikbench.methods.framework.protocol` (a ``name``, a ``parameters`` mapping with
-defaults, a constructor taking those parameters as keyword arguments,
-``solve(problem) -> Result``); the
+A plugin module goes through the same discovery as the built-in method modules
+(:func:`ikbench.methods.framework.registry.register_module_methods`): it exposes its methods
+either explicitly, as a sequence ``IKBENCH_METHODS`` of classes, or implicitly: every class
+*defined in the module* that has ``name``, ``parameters`` and ``solve`` is a method. The only
+contract is the method interface of :mod:`ikbench.methods.framework.interface` (a ``name``,
+a ``parameters`` mapping with defaults, a constructor taking those parameters as keyword
+arguments, ``solve(problem) -> Result``; optionally ``info``, ``distributions`` and
+``capabilities``), version :data:`ikbench.PLUGIN_API_VERSION`; the
 :class:`ikbench.methods.Method` base class is optional.
 
-Every failure (the module does not import, a class breaks the protocol, a name already
+Every failure (the module does not import, a class breaks the interface, a name already
 exists) raises :class:`PluginError` with a message that names the plugin.
 """
 
@@ -28,110 +30,61 @@ import importlib.util
 import inspect
 import os
 import sys
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from ikbench.methods.framework.protocol import declared_defaults
-from ikbench.methods.framework.registry import method_origin, register_method, registered_methods
-from ikbench.problems.exceptions import IkBenchError
+from ikbench.methods.framework.registry import (
+    EXPLICIT_LIST,
+    PluginError,
+    check_method_class,
+    methods_in_module,
+    register_classes,
+    register_module_methods,
+)
 
 ENTRY_POINT_GROUP = "ikbench.methods"
 ENV_VAR = "IKBENCH_PLUGINS"
-EXPLICIT_LIST = "IKBENCH_METHODS"
-_FORBIDDEN_IN_NAMES = frozenset(":,=; \t\n")
 
 _file_modules: dict[Path, ModuleType] = {}
 
-
-class PluginError(IkBenchError):
-    """A plugin could not be loaded; the message names the plugin."""
-
-
-def check_method_class(obj: Any, origin: str) -> None:
-    """Refuse ``obj`` unless it follows the method protocol.
-
-    Args:
-        obj: The candidate method class.
-        origin: The plugin it came from, for the message.
-
-    Raises:
-        PluginError: ``obj`` is not a class, has no usable ``name``, no ``parameters``
-            mapping, no callable ``solve``, or a constructor that does not take its declared
-            parameters as keyword arguments.
-    """
-    where = f"plugin {origin}: {getattr(obj, '__qualname__', repr(obj))}"
-    if not inspect.isclass(obj):
-        raise PluginError(f"{where} is not a class (a method is a class: name, parameters, solve)")
-    name = getattr(obj, "name", None)
-    if not isinstance(name, str) or not name.strip():
-        raise PluginError(f"{where} has no method name (a non-empty str attribute 'name')")
-    if _FORBIDDEN_IN_NAMES & set(name):
-        raise PluginError(
-            f"{where}: method name {name!r} may not contain ':', ',', '=', ';' or spaces"
-        )
-    parameters = getattr(obj, "parameters", None)
-    if not isinstance(parameters, Mapping) or not all(isinstance(k, str) for k in parameters):
-        raise PluginError(f"{where}: 'parameters' must be a mapping of names to defaults")
-    if not callable(getattr(obj, "solve", None)):
-        raise PluginError(f"{where} has no solve(problem) method")
-    try:
-        inspect.signature(obj).bind(**declared_defaults(obj))
-    except TypeError as exc:
-        raise PluginError(
-            f"{where}: the constructor must accept the declared parameters "
-            f"({', '.join(parameters) or 'none'}) as keyword arguments: {exc}"
-        ) from None
-    except ValueError:  # no introspectable signature (e.g. a C extension): let it be
-        pass
-
-
-def methods_in_module(module: ModuleType, origin: str) -> list[type]:
-    """The method classes a plugin module exposes (``IKBENCH_METHODS`` or discovery)."""
-    explicit = getattr(module, EXPLICIT_LIST, None)
-    if explicit is not None:
-        if isinstance(explicit, str | bytes) or not isinstance(explicit, Iterable):
-            raise PluginError(f"plugin {origin}: {EXPLICIT_LIST} must be a list of method classes")
-        found = list(explicit)
-    else:
-        found = [
-            obj
-            for _, obj in inspect.getmembers(module, inspect.isclass)
-            if obj.__module__ == module.__name__
-            and all(hasattr(obj, attr) for attr in ("name", "parameters", "solve"))
-        ]
-    if not found:
-        raise PluginError(
-            f"plugin {origin} defines no method (a class with name, parameters and solve, "
-            f"or a {EXPLICIT_LIST} list)"
-        )
-    return found
+__all__ = (
+    "ENTRY_POINT_GROUP",
+    "ENV_VAR",
+    "EXPLICIT_LIST",
+    "PluginError",
+    "check_method_class",
+    "import_plugin_module",
+    "load_entry_point_plugins",
+    "load_module_plugin",
+    "load_plugins",
+    "methods_in_module",
+    "plugins_from_environment",
+    "register_plugin_methods",
+)
 
 
 def register_plugin_methods(classes: Sequence[Any], origin: str) -> list[str]:
-    """Check each class against the protocol and register it; returns the method names."""
-    for cls in classes:
-        check_method_class(cls, origin)
-    names = []
-    for cls in classes:
-        name = cls.name
-        known = registered_methods()
-        if name in known and known[name] is not cls:
-            other = method_origin(name)
-            raise PluginError(
-                f"plugin {origin}: method name {name!r} already exists "
-                f"({'plugin ' + other if other else 'built-in method'}"
-                f" {getattr(known[name], '__module__', '?')}.{known[name].__qualname__})"
-            )
-        register_method(cls, origin=origin)
-        names.append(name)
-    return names
+    """Check each class against the interface and register it; returns the method names."""
+    return register_classes(classes, origin)
+
+
+# Top-level packages of the plugin API 1.0, which moved into the ``ikbench`` namespace in 2.0.
+_OLD_PACKAGES = frozenset({"methods", "problems", "bench"})
 
 
 def _import_failure(origin: str, exc: BaseException) -> PluginError:
-    return PluginError(f"plugin {origin} failed to import: {type(exc).__name__}: {exc}")
+    message = f"plugin {origin} failed to import: {type(exc).__name__}: {exc}"
+    missing = getattr(exc, "name", None) if isinstance(exc, ModuleNotFoundError) else None
+    if missing and missing.split(".")[0] in _OLD_PACKAGES:
+        top = missing.split(".")[0]
+        message += (
+            f"; the package {top!r} is 'ikbench.{top}' since plugin API 2.0: write "
+            f"'from ikbench.{top} import ...' (or 'from ikbench import ...'; CHANGELOG.md)"
+        )
+    return PluginError(message)
 
 
 def _file_module_name(path: Path) -> str:
@@ -174,7 +127,7 @@ def import_plugin_module(spec: str) -> tuple[ModuleType, str]:
 def load_module_plugin(spec: str) -> list[str]:
     """Load the methods of one plugin module (dotted name or ``.py`` path)."""
     module, origin = import_plugin_module(spec)
-    return register_plugin_methods(methods_in_module(module, origin), origin)
+    return register_module_methods(module, origin)
 
 
 def _entry_point_origin(entry_point: metadata.EntryPoint) -> str:

@@ -50,7 +50,7 @@ from xml.etree import ElementTree
 import numpy as np
 
 from ikbench.methods.framework.capabilities import Capabilities
-from ikbench.methods.framework.protocol import Method, Parameter
+from ikbench.methods.framework.interface import Method, Parameter
 from ikbench.methods.framework.serial_chain import SerialChain, serial_chain
 from ikbench.methods.framework.single_pose import (
     TOLERANCE_MARGIN,

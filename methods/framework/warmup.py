@@ -1,27 +1,43 @@
-"""Compile the kernels of the built-in compiled methods into the numba cache (run by
-``make`` right after installing, so that the first ``ikbench run`` or ``make test`` loads
-them instead of compiling; ``make`` calls :func:`warm_up`), and load them
-once per process before any timed solve (:class:`CompiledMethod`)."""
+"""Compile the kernels of the compiled methods into the numba cache (run by ``make`` right
+after installing, so that the first ``ikbench run`` or ``make test`` loads them instead of
+compiling; ``make`` calls :func:`warm_up`), and load them once per process before any timed
+solve (:func:`ensure_warm`, called by
+:meth:`ikbench.methods.framework.compiled.CompiledMethod.prepare` and the solve workers).
+
+The compiled methods are those whose :class:`~ikbench.methods.framework.interface.MethodInfo`
+says ``compiled=True``, in the order of :func:`compiled_method_names`."""
 
 from __future__ import annotations
 
+import math
 import time
 
-from ikbench.methods.framework.protocol import Method
+from ikbench.methods.framework.interface import method_info
 from ikbench.problems import Problem
 
-COMPILED_METHODS = ("spring_zeta", "spring", "multiplier", "dls_nullspace")
 _WARM = False
 
 
-def warm_up() -> float:
-    """Solve paper Test 1 once with each compiled method; the seconds it took."""
+def compiled_method_names() -> tuple[str, ...]:
+    """The registered methods that declare compiled kernels, tightest speed goal first
+    (registration order among equal goals; a method without a goal last)."""
+    from ikbench.methods.framework.registry import registered_methods
+
+    compiled = [(n, method_info(c)) for n, c in registered_methods().items()]
+    compiled = [(n, info) for n, info in compiled if info.compiled]
+    compiled.sort(key=lambda item: math.inf if item[1].speed_goal is None else item[1].speed_goal)
+    return tuple(name for name, _ in compiled)
+
+
+def warm_up(problem: Problem | None = None) -> float:
+    """Solve ``problem`` (default: paper Test 1) once with each compiled method; the seconds
+    it took."""
     from ikbench.methods.framework.registry import parse_method_spec
     from ikbench.problems import paper_problems
 
     start = time.perf_counter()
-    problem = paper_problems()[0]
-    for name in COMPILED_METHODS:
+    problem = problem or paper_problems()[0]
+    for name in compiled_method_names():
         parse_method_spec(name).create().solve(problem)
     return time.perf_counter() - start
 
@@ -32,17 +48,6 @@ def ensure_warm() -> None:
     if not _WARM:
         _WARM = True
         warm_up()
-
-
-class CompiledMethod(Method):
-    """A method whose iterations run in compiled kernels: :meth:`prepare` loads them (from
-    the numba cache; compiles on a cold cache) before the first timed solve of a process,
-    instead of inside it (measured: 0.14 s from the cache, 20-26 s cold)."""
-
-    distributions = ("numba",)
-
-    def prepare(self, problem: Problem) -> None:
-        ensure_warm()
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ikbench.methods.framework.protocol import Parameter
+from ikbench.methods.framework.interface import Parameter
 from ikbench.problems import Problem, Target, TaskStack
 
 

@@ -3,9 +3,10 @@
 The problems are the paper's singular test on ``paper9`` and an unreachable Panda problem:
 their targets are out of reach, so the methods run the full iteration cap and set-up is
 amortised. The floor is measured in the same process, for the same robot and the final q of
-the solve (:func:`ikbench.bench.run.floor.floor_time_per_iteration`). The goals are issue
-15's (``SPEED_GOALS``: spring_zeta 3x, spring and multiplier 4x, dls_nullspace 5x); the ratio
-is reported, and fails the test only with ``--ikbench-speed-goal-fail``.
+the solve (:func:`ikbench.bench.run.floor.floor_time_per_iteration`). The goals are the
+methods' declared ``MethodInfo.speed_goal`` (spring_zeta 3x, spring and multiplier 4x,
+dls_nullspace 5x); the ratio is reported, and fails the test only with
+``--ikbench-speed-goal-fail``.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ikbench.bench.measure.benchmarks import SPEED_GOALS, solve_extra_info, timed_solve
+from ikbench.bench.measure.benchmarks import solve_extra_info, speed_goals, timed_solve
 from ikbench.bench.measure.speed import SpeedFigure, speed_problems
 from ikbench.bench.run.floor import floor_time_per_iteration
 from ikbench.problems import Problem, Status, TaskStack
@@ -57,7 +58,7 @@ def test_time_per_iteration(
         solve_time / evaluated,
         floor,
     )
-    goal = SPEED_GOALS.get(ikbench_variant.name)
+    goal = speed_goals().get(ikbench_variant.name)
     benchmark.extra_info.update(solve_extra_info(solve, kind="per_iteration"))
     benchmark.extra_info.update(
         time_per_iter_s=figure.time_per_iter_s,
