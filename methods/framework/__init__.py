@@ -1,2 +1,4 @@
-"""What methods are built on: the method protocol and parameters, the shared iteration
-driver, the registry and plugin loading, and building blocks several methods share."""
+"""What methods are built on: the method interface and parameters (``interface``), the
+shared iteration driver, the registry (one discovery for built-in methods and plugins) and
+plugin loading, the compiled-method base and its warm-up, and building blocks several
+methods share."""

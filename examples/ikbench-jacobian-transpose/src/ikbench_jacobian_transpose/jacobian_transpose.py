@@ -10,25 +10,32 @@ on the linearised model (Wolovich & Elliott 1984; step length as in Buss & Kim 2
 With the default ``level_weight = 1e-4`` the lower levels barely pull, so the top level
 converges; priority is only approximate, which is what a weighted method gives.
 
-This module follows the ikbench method protocol without the optional base class: a class
-with ``name``, ``parameters`` (plain defaults) and a keyword-argument constructor, and
-``solve(problem) -> Result``. It uses ikbench's ``iterate`` helper, so it stops under the
-problem's rule like every other method. It is self-contained, so it also loads with
-``ikbench run --plugin path/to/jacobian_transpose.py``.
+This module follows the ikbench method interface (plugin API 2.x) without the optional base
+class: a class with ``name``, ``parameters`` (plain defaults) and a keyword-argument
+constructor, and ``solve(problem) -> Result``, plus the optional ``info`` (its role and its
+figure style; no default suite, so it runs where ``--method`` names it). It uses ikbench's
+``iterate`` helper, so it stops under the problem's rule like every other method. It is
+self-contained, so it also loads with ``ikbench run --plugin path/to/jacobian_transpose.py``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+import ikbench
+from ikbench import FigureStyle, MethodInfo
 from ikbench.methods import iterate
 from ikbench.problems import Problem, Result, TaskStack
+
+if ikbench.PLUGIN_API_VERSION.split(".")[0] != "2":  # written against the 2.x interface
+    raise ImportError(f"needs the ikbench plugin API 2.x, found {ikbench.PLUGIN_API_VERSION}")
 
 
 class JacobianTranspose:
     """Jacobian-transpose steps with the exact step length of the linearised energy."""
 
     name = "jacobian_transpose"
+    info = MethodInfo(role="other", style=FigureStyle("#882255", "p", "-"))
     parameters = {
         "level_weight": 1e-4,  # spring scale of level l is level_weight ** l
         "step_scale": 1.0,  # fraction of the line-minimising step taken
