@@ -9,7 +9,7 @@ import pytest
 
 from ikbench.methods.framework import registry
 
-# Protocol only, no base class: a good method, and one for each kind of malformed answer.
+# The method interface only, no base class: a good method, and one per kind of bad answer.
 MISBEHAVING = textwrap.dedent(
     """
     import numpy as np

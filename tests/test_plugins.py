@@ -1,4 +1,5 @@
-"""Plugin loading (methods/plugins.py): discovery, the protocol check, clear errors."""
+"""Plugin loading (methods/framework/plugins.py, registry.py): discovery, the interface check,
+clear errors."""
 
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ MISBEHAVING_NAMES = [
 ]
 
 
-def test_a_file_plugin_registers_every_protocol_class_it_defines(tmp_path: Path) -> None:
+def test_a_file_plugin_registers_every_method_class_it_defines(tmp_path: Path) -> None:
     path = write_plugin(tmp_path, "misbehaving", MISBEHAVING)
     names = load_plugins([str(path)], entry_points=False)
     assert sorted(names) == sorted(MISBEHAVING_NAMES)

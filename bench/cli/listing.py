@@ -32,7 +32,7 @@ def _first_line(text: str | None) -> str:
 
 def _declared(info: MethodInfo) -> str:
     """``role peer; default on every suite; compiled; speed goal 3x floor``."""
-    suites = ", ".join("every suite" if s == EVERY_SUITE else s for s in info.suites)
+    suites = ", ".join("every suite" if s == EVERY_SUITE else s for s in info.suite_specs)
     parts = [f"role {info.role}", f"default on {suites}" if suites else "no default suite"]
     parts += ["compiled"] if info.compiled else []
     parts += [f"speed goal {info.speed_goal:g}x floor"] if info.speed_goal else []

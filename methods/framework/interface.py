@@ -115,9 +115,16 @@ class MethodInfo:
         if self.speed_goal is not None and not self.speed_goal > 0:
             raise MethodParameterError(f"speed_goal must be positive, got {self.speed_goal!r}")
 
+    @property
+    def suite_specs(self) -> Mapping[str, tuple[str, ...]]:
+        """:attr:`suites` as a mapping, suite name -> variant specs (``()``: the defaults)."""
+        if isinstance(self.suites, Mapping):
+            return self.suites
+        return dict.fromkeys(self.suites, ())
+
     def default_specs(self, suite: str, name: str) -> tuple[str, ...]:
         """The variant specs of method ``name`` on ``suite`` when the user names none."""
-        suites = dict(self.suites)
+        suites = self.suite_specs
         if suite in suites:
             specs = suites[suite]
         elif EVERY_SUITE in suites:

@@ -173,7 +173,7 @@ def load_plugins(
         The names of the methods the plugins provide, in loading order.
 
     Raises:
-        PluginError: A plugin fails to import, breaks the protocol or reuses a name.
+        PluginError: A plugin fails to import, breaks the method interface or reuses a name.
     """
     names = load_entry_point_plugins() if entry_points else []
     specs = [*(plugins_from_environment() if environment else []), *modules]
