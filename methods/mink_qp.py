@@ -51,7 +51,13 @@ import numpy as np
 from ikbench.methods.adapters.mujoco_model import mujoco_robot
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
-from ikbench.methods.framework.protocol import Method, MethodParameterError
+from ikbench.methods.framework.interface import (
+    EVERY_SUITE,
+    FigureStyle,
+    Method,
+    MethodInfo,
+    MethodParameterError,
+)
 from ikbench.methods.numerics.weighted_levels import (
     qp_distributions,
     qp_parameters,
@@ -74,7 +80,7 @@ def frame_tasks(problem: Problem, ratio: float, lm_damping: float) -> list[mink.
             orientation_cost=np.sqrt(weight * target.km) if target.has_orientation else 0.0,
             lm_damping=lm_damping,
         )
-        if target.rotation is not None:
+        if target.has_orientation:
             rotation = mink.SO3.from_matrix(target.rotation)
             task.set_target(mink.SE3.from_rotation_and_translation(rotation, target.position))
         tasks.append(task)
@@ -93,6 +99,12 @@ class MinkQp(Method):
 
     name = "mink"
     description = "mink QP differential IK on a MuJoCo copy of the robot"
+    info = MethodInfo(
+        role="baseline",
+        rank=50,
+        suites=(EVERY_SUITE,),
+        style=FigureStyle("#E69F00", "D", "-."),
+    )
     capabilities = Capabilities(priorities="weighted", joint_limits="constraint")
     parameters = qp_parameters("mink", MINK_SOLVERS, "global")
     distributions = ("mink", "mujoco")

@@ -51,7 +51,7 @@ import numpy as np
 from ikbench.methods.adapters.kinematic_urdf import kinematic_urdf
 from ikbench.methods.adapters.serial_chain import SerialChain, serial_chain
 from ikbench.methods.framework.capabilities import Capabilities
-from ikbench.methods.framework.protocol import Method, Parameter
+from ikbench.methods.framework.interface import Method, Parameter
 from ikbench.methods.framework.single_pose import (
     TOLERANCE_MARGIN,
     norm_tolerances,
