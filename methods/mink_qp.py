@@ -80,7 +80,7 @@ def frame_tasks(problem: Problem, ratio: float, lm_damping: float) -> list[mink.
             orientation_cost=np.sqrt(weight * target.km) if target.has_orientation else 0.0,
             lm_damping=lm_damping,
         )
-        if target.has_orientation:
+        if target.rotation is not None:
             rotation = mink.SO3.from_matrix(target.rotation)
             task.set_target(mink.SE3.from_rotation_and_translation(rotation, target.position))
         tasks.append(task)

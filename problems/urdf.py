@@ -94,8 +94,8 @@ def add_frame(
         raise UnknownFrameError("robot.extra_frames", f"{name!r}: no parent frame {parent!r}")
     parent_id = model.getFrameId(parent)
     parent_frame = model.frames[parent_id]
-    rotation = np.eye(3) if rotation is None else np.array(rotation, dtype=float)
-    offset = pin.SE3(rotation, np.array(translation, dtype=float))
+    rotation_matrix = np.eye(3) if rotation is None else np.array(rotation, dtype=float)
+    offset = pin.SE3(rotation_matrix, np.array(translation, dtype=float))
     frame = pin.Frame(
         name,
         parent_frame.parentJoint,

@@ -42,7 +42,8 @@ def shade(color: str, amount: float) -> str:
     """``color`` mixed with white (amount > 0) or black (amount < 0)."""
     rgb = np.array(mpl.colors.to_rgb(color))
     mixed = rgb + (1.0 - rgb) * amount if amount > 0 else rgb * (1.0 + amount)
-    return mpl.colors.to_hex(np.clip(mixed, 0.0, 1.0))
+    red, green, blue = (float(c) for c in np.clip(mixed, 0.0, 1.0))
+    return mpl.colors.to_hex((red, green, blue))
 
 
 def _linestyle(value: Any) -> str | tuple:
@@ -110,7 +111,7 @@ def method_styles(results: pd.DataFrame) -> dict[str, MethodStyle]:
         default = next((label for label in labels if label in defaults), None)
         default = default or (method if method in labels else labels[0])
         ordered = [default, *(label for label in labels if label != default)]
-        shades = np.linspace(-0.45, 0.6, len(ordered) - 1) if len(ordered) > 1 else []
+        shades = np.linspace(-0.45, 0.6, len(ordered) - 1)
         styles[default] = style
         for k, (label, amount) in enumerate(zip(ordered[1:], shades, strict=True)):
             linestyle = LINESTYLES[(k + 1) % len(LINESTYLES)]

@@ -108,9 +108,10 @@ class MethodInfo:
             raise MethodParameterError(f"role {self.role!r} is not one of {', '.join(ROLES)}")
         if isinstance(self.suites, str):
             raise MethodParameterError(f"suites: a sequence of names, not the str {self.suites!r}")
-        if not isinstance(self.suites, Mapping):
-            object.__setattr__(self, "suites", dict.fromkeys(self.suites, ()))
-        specs = {str(suite): tuple(variants) for suite, variants in self.suites.items()}
+        suites = self.suites
+        if not isinstance(suites, Mapping):
+            suites = dict.fromkeys(suites, ())
+        specs = {str(suite): tuple(variants) for suite, variants in suites.items()}
         object.__setattr__(self, "suites", specs)
         if self.speed_goal is not None and not self.speed_goal > 0:
             raise MethodParameterError(f"speed_goal must be positive, got {self.speed_goal!r}")

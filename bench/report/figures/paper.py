@@ -32,7 +32,7 @@ def alpha_iterations(
     """
     fig = figure(8.5, 3.6, right=0.7)
     ax = fig.add_subplot()
-    colors = mpl.colormaps["tab10"].colors
+    colors = list(mpl.color_sequences["tab10"])
     alphas = np.array(sweep.columns, dtype=float)
     for color, test in zip(colors, sweep.index, strict=False):
         values = sweep.loc[test].to_numpy(dtype=float)

@@ -49,7 +49,9 @@ def _links(pose: Posture) -> tuple[np.ndarray, list[int]]:
     for child, parent in enumerate(pose.parents):
         if parent >= 0:
             children[int(parent)].append(child)
-    vertices, marks, pending = [], [], [(0, None)]
+    vertices: list[np.ndarray | list[float]] = []
+    marks: list[int] = []
+    pending: list[tuple[int, int | None]] = [(0, None)]
     while pending:
         point, start = pending.pop()
         stroke = [point] if start is None else [start, point]

@@ -6,11 +6,13 @@ from __future__ import annotations
 import hashlib
 import io
 import re
+from typing import Any
 
 import matplotlib as mpl
 from matplotlib.figure import Figure
+from matplotlib.typing import RcKeyType
 
-_SVG_RC = {"svg.fonttype": "path", "svg.hashsalt": "ikbench", "font.size": 9}
+_SVG_RC: dict[RcKeyType, Any] = {"svg.fonttype": "path", "svg.hashsalt": "ikbench", "font.size": 9}
 
 
 def figure(
