@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 # solve processes, one per core
 WORKERS ?= $(shell nproc 2>/dev/null || echo 2)
 
-.PHONY: bench test lint format benchmark reference clean
+.PHONY: bench test test-fast lint format benchmark reference clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,14 @@ test: $(STAMP)  ## lint, format check and the test suite (benchmarks run once ea
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/python -m pytest
+
+# The unit tier: no test marked slow, browser or distributed (docs/testing.md).
+FAST_TIER := not slow and not browser and not distributed
+
+test-fast: $(STAMP)  ## the inner loop, under a minute: lint, format check and the unit tier
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/python -m pytest -q -m "$(FAST_TIER)"
 
 reference: $(STAMP)  ## refresh the shipped reference data, then the committed reference report
 	$(BIN)/ikbench reference-data --workers $(WORKERS)

@@ -8,11 +8,18 @@
 * Method plugins: entry points of the group ``ikbench.methods``, ``IKBENCH_PLUGINS`` and
   ``--ikbench-plugin MODULE`` are loaded before collection; the methods registered then
   (built-ins and plugins) are the ones the benchmarks parametrize over.
+* ``paper_run``: one ``ikbench run --suite paper`` (report included) shared by every test
+  of the session that needs it; tests read it, and copy what they change.
 """
 
 from __future__ import annotations
 
+import hashlib
+from collections.abc import Iterator
+from pathlib import Path
+
 import pytest
+from _report_data import run_paper
 
 from ikbench.bench.measure.benchmarks import SPEED_GOALS, BenchmarkCase, benchmark_problems
 from ikbench.bench.measure.speed import SpeedFigure, format_speed_table
@@ -163,3 +170,28 @@ def _reference_cache_in_a_temporary_directory(tmp_path_factory: pytest.TempPathF
     patch.setenv("IKBENCH_CACHE", str(tmp_path_factory.mktemp("ikbench-cache")))
     yield
     patch.undo()
+
+
+def _digests(directory: Path) -> dict[str, str]:
+    """SHA-256 of every file under ``directory``, by relative path."""
+    return {
+        str(path.relative_to(directory)): hashlib.sha256(path.read_bytes()).hexdigest()
+        for path in sorted(directory.rglob("*"))
+        if path.is_file()
+    }
+
+
+@pytest.fixture(scope="session")
+def paper_run(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """The directory of one real ``ikbench run --suite paper`` (``_report_data.PAPER_METHODS``,
+    report included: results.csv, traces, summary.csv, run.json, report.html).
+
+    Run once per session and shared, so it is read-only: a test that changes a file copies
+    it to its own ``tmp_path`` first. The teardown fails if any file was added, removed or
+    changed, which would make the other tests depend on the order they run in.
+    """
+    out = tmp_path_factory.mktemp("paper-run")
+    run_paper(out)
+    before = _digests(out)
+    yield out
+    assert _digests(out) == before, "a test changed the shared paper run instead of a copy"

@@ -41,6 +41,7 @@ def unpacked(wheel: tuple[Path, str], tmp_path_factory: pytest.TempPathFactory) 
     return target
 
 
+@pytest.mark.slow
 def test_the_wheel_holds_one_ikbench_package_and_the_build_warns_of_nothing(wheel):
     path, log = wheel
     names = set(zipfile.ZipFile(path).namelist())
@@ -63,12 +64,14 @@ def _lint_imports(site: Path, tmp_path: Path) -> subprocess.CompletedProcess:
     return subprocess.run(command, capture_output=True, text=True, env=env, cwd=tmp_path)
 
 
+@pytest.mark.slow
 def test_the_architecture_contracts_hold(unpacked, tmp_path):
     lint = _lint_imports(unpacked, tmp_path)
     assert lint.returncode == 0, lint.stdout + lint.stderr
     assert "0 broken" in lint.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("module", "line", "contract"),
     [

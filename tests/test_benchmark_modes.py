@@ -41,12 +41,14 @@ def counting_plugin(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_plugin(tmp_path_factory.mktemp("counting"), "counting", COUNTING)
 
 
+@pytest.mark.slow
 def test_plain_pytest_executes_each_benchmark_once(tmp_path, counting_plugin) -> None:
     done, solves = _pytest(tmp_path, counting_plugin)
     assert done.returncode == 0, done.stdout + done.stderr
     assert sorted(solves) == sorted(p.id for p in paper_tests())  # one solve per benchmark
 
 
+@pytest.mark.slow
 def test_timing_mode_runs_rounds_and_saves_convergence(tmp_path, counting_plugin) -> None:
     saved = tmp_path / "bench.json"
     done, solves = _pytest(
@@ -90,6 +92,7 @@ def test_a_json_without_ikbench_rows_is_refused(tmp_path: Path) -> None:
         convert(path, tmp_path / "out")
 
 
+@pytest.mark.slow
 def test_a_bad_pytest_plugin_is_a_usage_error_naming_it(tmp_path: Path) -> None:
     missing = tmp_path / "missing_plugin.py"
     command = [sys.executable, "-m", "pytest", "--co", "-q", "-p", "no:cacheprovider"]

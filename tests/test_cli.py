@@ -11,6 +11,7 @@ import pytest
 from ikbench.bench.cli import main
 
 
+@pytest.mark.slow
 def test_run_paper_suite_writes_results_and_prints_table2(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

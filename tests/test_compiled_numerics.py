@@ -128,6 +128,7 @@ def sampled_states(iterates: np.ndarray) -> np.ndarray:
     return np.unique(np.linspace(0, len(iterates) - 1, N_STATES).round().astype(int))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spec", SPECS)
 def test_compiled_solves_equal_the_oracle_where_it_reproduces_itself(spec, problems, capsys):
     assert OracleStack is not TaskStack
@@ -161,6 +162,7 @@ def test_compiled_solves_equal_the_oracle_where_it_reproduces_itself(spec, probl
         )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spec", SPECS)
 def test_compiled_short_solves_equal_the_oracle_from_every_state(spec, problems, capsys):
     ill_conditioned = []

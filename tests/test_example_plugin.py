@@ -64,6 +64,7 @@ def _ikbench(target: Path, *args: str) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow
 def test_installed_example_is_discovered_listed_and_run(installed_target, tmp_path) -> None:
     entry_points = list(installed_target.glob("*.dist-info/entry_points.txt"))
     assert len(entry_points) == 1 and "[ikbench.methods]" in entry_points[0].read_text()
@@ -103,6 +104,7 @@ def _installed_here() -> bool:
     return True
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(_installed_here(), reason="the example is installed in this environment")
 def test_without_the_install_the_entry_point_is_absent(tmp_path) -> None:
     listed = _ikbench(tmp_path, "list")  # an empty PYTHONPATH entry: the plain environment

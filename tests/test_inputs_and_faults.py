@@ -85,6 +85,7 @@ def test_files_sharing_a_name_get_distinct_suite_labels(tmp_path):
     assert sorted(set(suites)) == sorted({f"file:{first}", f"file:{second}"})
 
 
+@pytest.mark.slow
 def test_problems_without_a_family_stay_in_summary_and_page(tmp_path):
     mixed = [
         *paper_problems()[:2],
@@ -138,6 +139,7 @@ def test_the_reference_cache_follows_the_user_cache_directory(tmp_path, monkeypa
     assert cache_dir() == tmp_path / "mine" / "references"
 
 
+@pytest.mark.slow
 def test_a_worker_killed_from_outside_is_replaced_and_its_solve_run_again(tmp_path):
     marks = tmp_path / "marks"
     marks.mkdir()
@@ -153,6 +155,7 @@ def test_a_worker_killed_from_outside_is_replaced_and_its_solve_run_again(tmp_pa
     )
 
 
+@pytest.mark.slow
 def test_resume_with_retry_errors_runs_the_error_rows_again(tmp_path):
     marks = tmp_path / "marks"
     marks.mkdir()
@@ -167,6 +170,7 @@ def test_resume_with_retry_errors_runs_the_error_rows_again(tmp_path):
     assert len(read_rows(tmp_path / STORE_NAME)) == len(first)  # no duplicate rows
 
 
+@pytest.mark.slow
 def test_workers_exit_when_their_parent_is_killed(tmp_path):
     command = [*RUN, "--plugin", "scaling_methods", "--suite", "paper", "--workers", "2"]
     command += ["--method", "test_hang", "--out", str(tmp_path)]
@@ -196,6 +200,7 @@ def _wait_for_children(parent: subprocess.Popen, count: int) -> list[psutil.Proc
     return children
 
 
+@pytest.mark.slow
 def test_a_serial_solve_that_exits_the_process_keeps_every_finished_row(tmp_path):
     command = [*RUN, "--plugin", "scaling_methods", "--suite", "paper"]
     command += ["--method", "spring_zeta", "--method", "test_exit", "--out", str(tmp_path)]

@@ -51,6 +51,7 @@ def test_a_kinova_arm_with_continuous_joints_loads(kinova):
     np.testing.assert_allclose(tcp, tool.translation + tool.rotation @ [0, 0, 0.1], atol=1e-12)
 
 
+@pytest.mark.slow
 def test_reachable_kinova_problems_from_a_file_are_solved_by_every_method(kinova, tmp_path):
     rng = np.random.default_rng(3)
     rules = spring_rules(kinova.reach)

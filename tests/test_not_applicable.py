@@ -130,6 +130,7 @@ def shown(results) -> list[tuple[str, tuple, dict]]:
     return [item for item in store if not str(item[1][1:2]).startswith("('Coverage")]
 
 
+@pytest.mark.slow
 def test_the_sections_show_no_refused_method_and_no_refused_number(shown):
     kinds = {name for name, _, _ in shown}
     assert {"table", "postures", "tolerance_curves", "budget_curves", "profiles"} <= kinds
@@ -141,11 +142,13 @@ def test_the_sections_show_no_refused_method_and_no_refused_number(shown):
         assert SENTINEL not in set(_numbers(data)), name
 
 
+@pytest.mark.slow
 def test_the_partly_refused_method_is_shown_on_its_other_rows(shown):
     texts = [t for name, args, _ in shown if name == "tolerance_curves" for t in _strings(args)]
     assert PARTLY_REFUSED in texts
 
 
+@pytest.mark.slow
 def test_the_sections_name_the_methods_they_left_out(results):
     postures = paper_sections.POSTURES.build(results)
     notes = [block.caption for block in postures.blocks if block.kind == "note"]
@@ -153,6 +156,7 @@ def test_the_sections_name_the_methods_they_left_out(results):
     assert "rtb_lm" in not_applicable_note(results) and "(4 methods" in not_applicable_note(results)
 
 
+@pytest.mark.slow
 def test_the_console_paper_tables_show_no_refused_method(results, capsys):
     assert singular_table(results)["method_label"].tolist() == ["spring_zeta", "multiplier"]
     for frame in (methods_on_paper_tests(results), alpha_sweep(results)):
@@ -163,6 +167,7 @@ def test_the_console_paper_tables_show_no_refused_method(results, capsys):
     assert mentions == ["not applicable (no solve; left out): rtb_lm, tracik (2 methods, 10 rows)"]
 
 
+@pytest.mark.slow
 def test_the_summary_counts_refused_rows_and_shows_no_group_of_refused_rows_only(results):
     summary = summary_table(results)
     refused = summary[summary["method_label"] == ONLY_REFUSED]

@@ -63,6 +63,7 @@ def test_plain_spring_does_not_meet_the_high_priority_target(paper_results: pd.D
     assert (rows.status != "converged").all()
 
 
+@pytest.mark.slow
 def test_singular_test_optimum_is_the_stretched_arm() -> None:
     """V1* = 20000 mm^2 is attained by the horizontal stretched arm and not beaten by a
     multi-start local optimizer."""

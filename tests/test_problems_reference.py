@@ -145,6 +145,7 @@ def test_reference_holds_satisfiable_levels_exactly_on_a_planar_robot():
     assert energies.energy(x, 2) == pytest.approx(reference.level_energy[2], rel=1e-9)
 
 
+@pytest.mark.slow
 def test_a_run_fills_the_best_known_reference_and_flags_negative_gaps(tmp_path, monkeypatch):
     from ikbench.bench.cli import main
     from ikbench.bench.results import read_results
@@ -174,6 +175,7 @@ def test_a_run_fills_the_best_known_reference_and_flags_negative_gaps(tmp_path, 
     assert (rows["energy_ref_source_l1"] == "").all()
 
 
+@pytest.mark.slow
 def test_best_known_takes_a_final_a_hair_outside_the_limits(tmp_path, monkeypatch):
     """The evaluator accepts up to LIMIT_TOLERANCE outside a limit (TRAC-IK's float32
     bounds gave 5e-12 on the Z1); SciPy's bounded solvers refused such a start."""

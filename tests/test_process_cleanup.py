@@ -128,18 +128,22 @@ def _marked_hang(tmp_path: Path, *executor: str) -> tuple[subprocess.Popen, Path
     return process, marks
 
 
+@pytest.mark.slow
 def test_solve_workers_end_with_a_killed_run(tmp_path: Path) -> None:
     process, marks = _marked_hang(tmp_path, "--workers", "2")
     _wait_for(process, lambda: len(list(marks.iterdir())) >= 2, "two solves running")
     _ends_its_tree(process, signal.SIGKILL, least=2)
 
 
+@pytest.mark.slow
+@pytest.mark.distributed
 def test_dask_local_workers_end_with_a_killed_run(tmp_path: Path) -> None:
     process, marks = _marked_hang(tmp_path, "--dask", "local", "--workers", "2")
     _wait_for(process, lambda: len(list(marks.iterdir())) >= 2, "two Dask solves running")
     _ends_its_tree(process, signal.SIGKILL, least=2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
 def test_reference_workers_end_with_the_run(solved_run: Path, tmp_path: Path, sig: int) -> None:
     rows = read_rows(solved_run / STORE_NAME)
@@ -151,6 +155,7 @@ def test_reference_workers_end_with_the_run(solved_run: Path, tmp_path: Path, si
         assert "interrupted in the reference pass" in (tmp_path / "logs/stderr").read_text()
 
 
+@pytest.mark.slow
 def test_report_renderers_end_with_a_killed_report(solved_run: Path, tmp_path: Path) -> None:
     command = _ikbench("report", str(solved_run / "results.csv"), "--workers", "2")
     process = _start([*command, "--out", str(tmp_path)], _env(tmp_path), tmp_path / "logs")

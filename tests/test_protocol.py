@@ -170,6 +170,7 @@ def test_wilson_intervals_are_statsmodels_and_contain_the_rate():
     assert rate([]).n == 0 and math.isnan(rate([]).value)
 
 
+@pytest.mark.slow
 def test_paired_tests_back_a_claim_only_when_they_hold():
     ids = [f"p{i}" for i in range(12)]
     a = np.ones(12, dtype=bool)
@@ -191,6 +192,7 @@ def test_paired_tests_back_a_claim_only_when_they_hold():
     assert paired_comparison(even, "a", "b").statements() == []
 
 
+@pytest.mark.slow
 def test_sizes_set_the_counts_per_robot():
     assert set(SIZES) == {"quick", "standard", "full"}
     standard = build_suite("pose", None, 0, ["panda"], "standard")
@@ -213,6 +215,7 @@ def test_robot_selection_is_checked_before_anything_runs(tmp_path, capsys):
     assert code == 2 and "g1-floating" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_pose_run_with_a_budget_reports_rates_against_the_budget(tmp_path):
     out = tmp_path / "pose"
     args = ["run", "--suite", "pose", "--robot", "ur5", "--robot", "panda", "--count", "3"]

@@ -63,6 +63,7 @@ def peer_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp / "run"
 
 
+@pytest.mark.slow
 def test_run_json_names_the_versions_of_the_peers_and_of_a_plugins_declaration(peer_run):
     versions = json.loads((peer_run / "run.json").read_text())["versions"]
     for name in (*PEER_DISTRIBUTIONS, "proxsuite", "pyyaml", "ikbench", "pin"):
@@ -70,6 +71,7 @@ def test_run_json_names_the_versions_of_the_peers_and_of_a_plugins_declaration(p
     assert "python" in versions and "mujoco" not in versions  # mink did not run
 
 
+@pytest.mark.slow
 def test_every_row_carries_an_env_id_that_run_json_resolves(peer_run):
     environments = json.loads((peer_run / "run.json").read_text())["environments"]
     results = pd.read_csv(peer_run / "results.csv", dtype=str, keep_default_na=False)
@@ -85,6 +87,7 @@ def test_every_row_carries_an_env_id_that_run_json_resolves(peer_run):
     assert "roboticstoolbox-python" not in environments[by_method["spring_zeta"]]
 
 
+@pytest.mark.slow
 def test_the_report_lists_each_library_with_the_methods_whose_rows_it_produced(peer_run):
     results = read_results(peer_run / "results.csv")
     meta = json.loads((peer_run / "run.json").read_text())
@@ -95,6 +98,7 @@ def test_the_report_lists_each_library_with_the_methods_whose_rows_it_produced(p
     assert (_environment_table(results, meta)["libraries"] != "?").all()
 
 
+@pytest.mark.slow
 def test_a_csv_without_run_json_names_its_environments_and_says_the_versions_are_unknown(
     peer_run, tmp_path
 ):
@@ -136,6 +140,7 @@ def test_each_method_declares_the_distributions_its_rows_depend_on(spec, expecte
     assert names[: len(expected)] == expected and set(names) - set(expected) <= {"ikbench"}
 
 
+@pytest.mark.slow
 def test_an_undeclared_plugin_gets_the_distribution_that_ships_its_module():
     shipped = type("Shipped", (), {"name": "x", "parameters": {}, "__module__": "yaml.x"})
     loose = type("Loose", (), {"name": "y", "parameters": {}, "__module__": "no_such_pkg_q"})

@@ -36,6 +36,7 @@ def default_problems():
 REFERENCE_RUN = Path(__file__).resolve().parents[1] / "reports" / "reference" / "results.csv"
 
 
+@pytest.mark.slow
 def test_the_default_suites_are_the_reference_runs_problems_bit_for_bit():
     """Generated on any CPU, every default problem hashes as in the committed reference run
     (made on an Intel Xeon): the hash keys the shipped references and pairs rows across
@@ -65,6 +66,7 @@ def test_the_norm_is_one_fused_multiply_add_chain():
     assert norm3(np.array([[1.0], [0.0]])) == 1.0 and norm3([]) == 0.0
 
 
+@pytest.mark.slow
 def test_every_default_problem_needing_a_reference_is_shipped(default_problems):
     tag, hashes = shipped_hashes()
     assert tag == ReferenceSettings().tag, "the data are from another reference algorithm"
@@ -73,6 +75,7 @@ def test_every_default_problem_needing_a_reference_is_shipped(default_problems):
     assert len(default_problems) > 100
 
 
+@pytest.mark.slow
 def test_a_shipped_reference_is_read_without_solving(default_problems, monkeypatch):
     def no_solve(*args, **kwargs):
         raise AssertionError("solved although the reference is shipped")
@@ -98,6 +101,7 @@ def _sample(problems, families=("conflict", "unreachable", "multilevel")):
     return picked
 
 
+@pytest.mark.slow
 def test_a_fresh_solve_agrees_with_the_shipped_references(default_problems):
     for problem in _sample(default_problems):
         shipped = reference_for(problem, use_cache=False)

@@ -7,12 +7,10 @@ import io
 import math
 import re
 from contextlib import redirect_stderr
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from _report_data import run_paper
 
 from ikbench.bench.cli import main
 from ikbench.bench.report import plots
@@ -82,24 +80,21 @@ def test_hard_groups_list_families_where_everyone_fails_but_not_unreachable_ones
     assert hard_groups(rows).empty
 
 
-@pytest.fixture(scope="module")
-def paper_run(tmp_path_factory) -> Path:
-    return run_paper(tmp_path_factory.mktemp("verdict-paper"))
-
-
+@pytest.mark.slow
 def test_report_opens_with_the_verdict_and_the_paper_line_comes_from_table2(paper_run):
-    html = (paper_run.parent / "report.html").read_text()
+    html = (paper_run / "report.html").read_text()
     sections = re.findall(r'<section id="([^"]+)"', html)
     assert sections[0] == "verdict" and html.index('id="verdict"') < html.index("<nav>")
-    results = read_results(paper_run)
+    results = read_results(paper_run / "results.csv")
     line = paper_verdict(results)
     ours = table2(results)[("proposed", "ours")]["average"]
     assert f"averages {ours:.2f} iterations" in line
     assert "singular test" in line and "V1/V1*" in line
 
 
+@pytest.mark.slow
 def test_table2_on_the_page_is_compact_and_consistently_formatted(paper_run):
-    compact = table2_compact(table2(read_results(paper_run)))
+    compact = table2_compact(table2(read_results(paper_run / "results.csv")))
     assert compact.shape[1] == 5  # four tests and the average
     averages = compact[compact.columns[-1]]
     for cell in averages:
@@ -109,20 +104,23 @@ def test_table2_on_the_page_is_compact_and_consistently_formatted(paper_run):
     assert all(re.fullmatch(r"alpha=\d\.\d+", i) for i in compact.index[1:])
 
 
+@pytest.mark.slow
 def test_traces_live_in_their_own_file_and_the_report_still_draws_them(paper_run, tmp_path):
-    header = paper_run.read_text().splitlines()[0]
+    header = (paper_run / "results.csv").read_text().splitlines()[0]
     assert "trace_energy" not in header
-    traces = paper_run.parent / TRACES_NAME
+    traces = paper_run / TRACES_NAME
     with gzip.open(traces, "rt") as handle:
         assert "trace_energy_l0" in handle.readline()
-    rows = read_results(paper_run)
+    rows = read_results(paper_run / "results.csv")
     assert rows["trace_energy_l0"].map(lambda v: isinstance(v, np.ndarray) and v.size > 1).all()
-    assert main(["report", str(paper_run), "--out", str(tmp_path)]) == 0
+    assert main(["report", str(paper_run / "results.csv"), "--out", str(tmp_path)]) == 0
     drawn = (tmp_path / "report.html").read_text()
     assert drawn.count("spring energies V1 (level 0)") == 5  # one figure per paper problem
     copy = tmp_path / "alone"
     copy.mkdir()
-    (copy / "results.csv").write_text(paper_run.read_text())  # without traces.csv.gz
+    (copy / "results.csv").write_text(
+        (paper_run / "results.csv").read_text()
+    )  # without traces.csv.gz
     assert "trace_energy_l0" not in read_results(copy / "results.csv")
 
 
@@ -134,6 +132,7 @@ def _changed(rows: pd.DataFrame, label: str, **columns) -> pd.DataFrame:
     return out
 
 
+@pytest.mark.slow
 def test_compare_flags_a_deliberate_regression_and_nothing_between_identical_runs(tmp_path):
     run = tmp_path / "a"
     args = ["run", "--suite", "reachable", "--robot", "panda", "--robot", "ur5", "--count", "8"]

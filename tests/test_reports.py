@@ -18,7 +18,6 @@ from _plugin_sources import MISBEHAVING, write_plugin
 from _report_data import (
     PAPER_METHODS,
     SYNTHETIC_FAMILIES,
-    run_paper,
     synthetic_results,
 )
 
@@ -34,12 +33,6 @@ from ikbench.methods.framework import registry
 from ikbench.problems import get_robot, paper_problems
 
 PAPER_SECTIONS = ("table2", "alpha", "convergence", "postures")
-
-
-@pytest.fixture(scope="module")
-def paper_run(tmp_path_factory) -> Path:
-    """A real ``ikbench run`` of the paper suite (a few variants), report included."""
-    return run_paper(tmp_path_factory.mktemp("paper")).parent
 
 
 @pytest.fixture(scope="module")
@@ -84,6 +77,7 @@ def parse(html: str) -> _Page:
     return page
 
 
+@pytest.mark.slow
 def test_run_writes_csv_summary_and_report(paper_run):
     for name in ("results.csv", "run.json", "summary.csv", "report.html"):
         assert (paper_run / name).is_file(), name
@@ -91,18 +85,21 @@ def test_run_writes_csv_summary_and_report(paper_run):
     assert set(summary["method_label"]) == set(PAPER_METHODS)
 
 
+@pytest.mark.slow
 def test_report_rebuilds_identically_from_the_csv(paper_run, tmp_path):
     assert main(["report", str(paper_run / "results.csv"), "--out", str(tmp_path)]) == 0
     assert (tmp_path / "report.html").read_text() == (paper_run / "report.html").read_text()
     assert (tmp_path / "summary.csv").read_text() == (paper_run / "summary.csv").read_text()
 
 
+@pytest.mark.slow
 def test_parallel_rendering_gives_the_same_page(synthetic_report, tmp_path):
     csv = synthetic_report / "results.csv"
     assert main(["report", str(csv), "--out", str(tmp_path), "--workers", "2"]) == 0
     assert (tmp_path / "report.html").read_text() == (synthetic_report / "report.html").read_text()
 
 
+@pytest.mark.slow
 def test_every_section_title_is_present(paper_run, synthetic_report):
     for directory in (paper_run, synthetic_report):
         html = (directory / "report.html").read_text()
@@ -110,6 +107,7 @@ def test_every_section_title_is_present(paper_run, synthetic_report):
             assert f"<h2>{title}</h2>" in html, (directory, title)
 
 
+@pytest.mark.slow
 def test_paper_sections_have_data_and_missing_families_say_so(paper_run):
     page = parse((paper_run / "report.html").read_text())
     for key in PAPER_SECTIONS:
@@ -128,6 +126,7 @@ def test_synthetic_families_fill_the_family_sections(synthetic_report):
     assert "run.json was not found" in page.sections["run-metadata"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["paper_run", "synthetic_report"])
 def test_figures_are_inline_svg_and_nothing_is_external(which, request):
     html = (request.getfixturevalue(which) / "report.html").read_text()
@@ -145,6 +144,7 @@ def test_figures_are_inline_svg_and_nothing_is_external(which, request):
     assert len(ids) == len(set(ids)), "element ids repeat across figures"
 
 
+@pytest.mark.slow
 def test_report_without_run_json_degrades(paper_run, tmp_path):
     shutil.copy(paper_run / "results.csv", tmp_path / "results.csv")
     _, html = rebuild_report(tmp_path / "results.csv", tmp_path)
@@ -155,6 +155,7 @@ def test_report_without_run_json_degrades(paper_run, tmp_path):
     assert json.loads((paper_run / "run.json").read_text())["date_utc"] in with_metadata
 
 
+@pytest.mark.slow
 def test_summary_matches_the_rows(paper_run):
     results = read_results(paper_run / "results.csv")
     summary = summary_table(results)
@@ -196,6 +197,7 @@ def test_performance_profile_counts_failures_as_never_solved():
     assert profile["b"].tolist() == pytest.approx([1 / 3, 2 / 3, 2 / 3, 2 / 3])
 
 
+@pytest.mark.slow
 def test_csv_holds_targets_and_the_posture_matches_the_evaluator(paper_run):
     results = read_results(paper_run / "results.csv")
     problems = {p.id: p for p in paper_problems()}
@@ -228,6 +230,7 @@ def plugin_run(tmp_path_factory) -> Path:
     return tmp / "run"
 
 
+@pytest.mark.slow
 def test_rows_of_a_method_that_is_not_installed_render_as_in_the_run(plugin_run, tmp_path):
     """``ikbench report`` in a fresh interpreter that has never heard of the plugin."""
     command = [sys.executable, "-m", "ikbench.bench.cli", "report", "--out", str(tmp_path)]
@@ -239,6 +242,7 @@ def test_rows_of_a_method_that_is_not_installed_render_as_in_the_run(plugin_run,
     assert (tmp_path / "summary.csv").read_bytes() == (plugin_run / "summary.csv").read_bytes()
 
 
+@pytest.mark.slow
 def test_a_registry_change_does_not_change_the_report_of_an_old_csv(
     plugin_run, monkeypatch, tmp_path
 ):

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from ikbench.problems import build_suite, get_robot
 
@@ -20,6 +21,7 @@ def test_problems_of_one_robot_restore_to_one_robot_with_identical_content() -> 
         np.testing.assert_array_equal(after.robot.upper_limits, before.robot.upper_limits)
 
 
+@pytest.mark.slow
 def test_a_robot_pickled_here_is_restored_in_a_fresh_process() -> None:
     problem = build_suite("pose", count=1, robots=["ur5"])[0]
     script = (

@@ -72,6 +72,8 @@ def serial_frame(sample_jobs: list[Job]) -> pd.DataFrame:
     return results_frame(s.row for s in run_jobs(sample_jobs, quiet=True))
 
 
+@pytest.mark.slow
+@pytest.mark.distributed
 def test_workers_and_dask_give_the_serial_rows(
     sample_jobs: list[Job], serial_frame: pd.DataFrame, dask_address: str
 ) -> None:
@@ -83,6 +85,7 @@ def test_workers_and_dask_give_the_serial_rows(
         assert len(executor.harness_time_s) == len(sample_jobs)
 
 
+@pytest.mark.slow
 def test_a_solve_over_the_time_limit_becomes_a_timeout_row(serial_frame: pd.DataFrame) -> None:
     jobs = paper_jobs("spring_zeta", "test_hang")[:4]  # test1: sz, hang; test2: sz, hang
     executor = make_executor(time_limit_s=0.5)
@@ -95,6 +98,7 @@ def test_a_solve_over_the_time_limit_becomes_a_timeout_row(serial_frame: pd.Data
     pd.testing.assert_frame_equal(untimed(frame.iloc[0::2]), untimed(reference))
 
 
+@pytest.mark.slow
 def test_a_crashing_worker_becomes_an_error_row_and_the_run_goes_on(
     serial_frame: pd.DataFrame,
 ) -> None:
@@ -108,6 +112,8 @@ def test_a_crashing_worker_becomes_an_error_row_and_the_run_goes_on(
     pd.testing.assert_frame_equal(untimed(by_method["spring_zeta"]), untimed(reference))
 
 
+@pytest.mark.slow
+@pytest.mark.distributed
 def test_a_dask_worker_crash_becomes_an_error_row(dask_address: str) -> None:
     jobs = paper_jobs("test_segfault", "spring_zeta")[:4]
     frame = results_frame(
@@ -178,6 +184,7 @@ def _gated_specs(tmp_path: Path, tickets: int) -> tuple[list[str], Path]:
 PAPER_JOBS, TICKETS, ROWS_AT_GATE = 10, 2, 5
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("sig", "first", "second"),
     [(signal.SIGINT, ["--workers", "2"], []), (signal.SIGKILL, [], ["--workers", "2"])],
@@ -223,6 +230,7 @@ def _store_keys(out: Path) -> list:
     return [row_key(row) for row in read_rows(out / STORE_NAME)]
 
 
+@pytest.mark.slow
 def test_a_killed_run_resumes_its_own_selection_from_the_directory_alone(
     tmp_path: Path,
 ) -> None:
@@ -354,6 +362,7 @@ def test_bad_executor_options_are_refused(options: dict, message: str) -> None:
         make_executor(**options)
 
 
+@pytest.mark.slow
 def test_cli_reports_bad_options_and_records_the_executor(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -394,6 +403,8 @@ def test_dask_chunks_cover_every_job_once_and_keep_the_workers_busy(n_jobs, work
         assert len(sizes) >= workers * TASKS_PER_WORKER
 
 
+@pytest.mark.slow
+@pytest.mark.distributed
 def test_dask_rows_sent_in_chunks_are_the_serial_rows(
     sample_jobs: list[Job], serial_frame: pd.DataFrame, dask_address: str, monkeypatch
 ) -> None:

@@ -3,18 +3,18 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from _report_data import run_paper
+import pytest
 
 from ikbench.bench.report.speed_sections import MIN_ITERATIONS, SPEED, floor_table
 from ikbench.bench.results import TIMING_COLUMNS, read_results
 
 
-def test_every_solved_row_carries_the_floor_of_its_process(tmp_path: Path):
-    results = read_results(run_paper(tmp_path))
+@pytest.mark.slow
+def test_every_solved_row_carries_the_floor_of_its_process(paper_run):
+    results = read_results(paper_run / "results.csv")
     assert "floor_time_per_iter_s" in TIMING_COLUMNS
     floors = results["floor_time_per_iter_s"]
     assert floors.notna().all()

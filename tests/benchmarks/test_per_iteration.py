@@ -19,6 +19,9 @@ from ikbench.bench.measure.speed import SpeedFigure, speed_problems
 from ikbench.bench.run.floor import floor_time_per_iteration
 from ikbench.problems import Problem, Status, TaskStack
 
+# Every method on every suite's sample: the slow tier, even as a smoke test.
+pytestmark = pytest.mark.slow
+
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 

@@ -15,6 +15,9 @@ import pytest
 from ikbench.bench.measure.benchmarks import solve_extra_info, timed_solve
 from ikbench.problems import Problem, Status
 
+# Every method on every suite's sample: the slow tier, even as a smoke test.
+pytestmark = pytest.mark.slow
+
 
 def test_solve(benchmark, ikbench_case, ikbench_variant, ikbench_timing, ikbench_rounds) -> None:
     suite, problem = ikbench_case
