@@ -14,12 +14,13 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from _paths import REPO
 from _plugin_sources import COUNTING, write_plugin
 
 from ikbench.bench.measure.benchmarks import paper_tests
 from ikbench.bench.measure.from_benchmark import BenchmarkJsonError, convert
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO
 SELECT = "plugin_counting and paper/test"
 
 

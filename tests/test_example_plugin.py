@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from _paths import REPO
 from _plugin_sources import sandbox_registry
 
 from ikbench.bench.measure.benchmarks import paper_tests
@@ -28,7 +29,7 @@ from ikbench.methods.framework.registry import method_origin, parse_method_spec
 
 __all__ = ("sandbox_registry",)
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO
 EXAMPLE = ROOT / "examples" / "ikbench-jacobian-transpose"
 MODULE_FILE = EXAMPLE / "src" / "ikbench_jacobian_transpose" / "jacobian_transpose.py"
 ENTRY_POINT = "entry point 'jacobian_transpose = ikbench_jacobian_transpose:JacobianTranspose'"

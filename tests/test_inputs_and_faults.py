@@ -16,6 +16,7 @@ from pathlib import Path
 import psutil
 import pytest
 import scaling_methods
+from _paths import REPO, TESTS_DIR
 
 from ikbench.bench.cli import main
 from ikbench.bench.report.summary import summary_table
@@ -26,8 +27,6 @@ from ikbench.bench.run.store import STORE_NAME, read_rows
 from ikbench.problems import dump_problems, paper_problems
 from ikbench.problems.reference import cache_dir
 
-TESTS_DIR = Path(__file__).parent
-REPO = TESTS_DIR.parent
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS_DIR), str(REPO)])}
 RUN = [sys.executable, "-m", "ikbench.bench.cli", "run", "--quiet", "--no-reference"]
 scaling_methods.register()

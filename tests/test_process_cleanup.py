@@ -16,13 +16,12 @@ from pathlib import Path
 
 import psutil
 import pytest
+from _paths import REPO, TESTS_DIR
 
 from ikbench.bench.run.store import STORE_NAME, read_rows
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 
-TESTS_DIR = Path(__file__).parent
-REPO = TESTS_DIR.parent
 GONE_WITHIN_S = 2.0  # the requirement, from the signal to the last descendant's end
 REACH_TIMEOUT_S = 120.0  # for the phase to begin on a loaded, shared machine
 POLL_S = 0.02

@@ -8,11 +8,11 @@ import gzip
 import json
 import math
 from fractions import Fraction
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from _paths import REPO
 
 from ikbench.bench.cli.reference_data import default_problems_needing_reference
 from ikbench.problems import DEFAULT_SUITES, build_suite
@@ -33,7 +33,7 @@ def default_problems():
     return default_problems_needing_reference()
 
 
-REFERENCE_RUN = Path(__file__).resolve().parents[1] / "reports" / "reference" / "results.csv"
+REFERENCE_RUN = REPO / "reports" / "reference" / "results.csv"
 
 
 @pytest.mark.slow

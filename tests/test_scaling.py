@@ -16,6 +16,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import scaling_methods
+from _paths import REPO, TESTS_DIR
 
 from ikbench.bench.cli import main
 from ikbench.bench.measure.overhead import format_overhead_table, measure_overhead
@@ -40,8 +41,6 @@ from ikbench.methods import parse_method_spec
 from ikbench.problems import Status, build_suite, dump_problems, paper_problems
 
 TIMING = list(TIMING_COLUMNS)
-TESTS_DIR = Path(__file__).parent
-REPO = TESTS_DIR.parent
 
 scaling_methods.register()
 
