@@ -155,6 +155,7 @@ def declared_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp / "run"
 
 
+@pytest.mark.slow  # a paper run
 def test_a_run_of_the_suite_it_names_includes_the_plugin(declared_run):
     rows = (declared_run / "results.csv").read_text().splitlines()
     header = rows[0].split(",")
@@ -162,6 +163,7 @@ def test_a_run_of_the_suite_it_names_includes_the_plugin(declared_run):
     assert methods.count("plugin_declared") == methods.count("spring_zeta") == 5
 
 
+@pytest.mark.slow  # a paper run
 def test_run_json_has_the_plugins_style_its_distribution_and_the_api_version(declared_run):
     meta = json.loads((declared_run / "run.json").read_text())
     assert meta["plugin_api_version"] == ikbench.PLUGIN_API_VERSION
@@ -171,6 +173,7 @@ def test_run_json_has_the_plugins_style_its_distribution_and_the_api_version(dec
     assert meta["versions"][DISTRIBUTION] == metadata.version(DISTRIBUTION)
 
 
+@pytest.mark.slow  # a paper run
 def test_the_report_draws_the_plugin_in_its_declared_colour(declared_run, tmp_path):
     html = (declared_run / "report.html").read_text()
     assert STYLE[0] in html

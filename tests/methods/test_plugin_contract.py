@@ -24,7 +24,6 @@ from ikbench.problems import paper_problems
 
 __all__ = ("sandbox_registry",)
 
-REPOSITORY = Path(__file__).resolve().parents[1]
 
 pytestmark = pytest.mark.usefixtures("sandbox_registry")
 
@@ -98,6 +97,7 @@ def test_a_step_with_the_previous_signature_runs_and_warns_once(tmp_path):
         np.testing.assert_array_equal(result.q, expected.q)
 
 
+@pytest.mark.slow  # a paper run
 def test_ikbench_run_with_an_old_step_plugin_writes_solved_rows(tmp_path):
     plugin = write_plugin(tmp_path, "old_step_cli", OLD_STEP.replace("old_step", "old_cli"))
     out = tmp_path / "run"
@@ -142,7 +142,8 @@ def test_a_plugin_importing_the_old_top_level_packages_is_told_where_they_went(
     tmp_path, monkeypatch
 ):
     # From the repository's root, 'methods' is its folder; an installed ikbench has none.
-    outside = [p for p in sys.path if Path(p or ".").resolve() != REPOSITORY]
+    # the checkout and tests/ (which has a methods/ folder of tests) would shadow the name
+    outside = [p for p in sys.path if not (Path(p or ".").resolve() / "methods").is_dir()]
     monkeypatch.setattr(sys, "path", outside)
     monkeypatch.delitem(sys.modules, "methods", raising=False)
     plugin = write_plugin(tmp_path, "old_namespace", OLD_NAMESPACE)
