@@ -1,10 +1,13 @@
 """results.csv: the columns of a result row, the one writer and the one reader of the file.
 
-A row is one solve (docs/reports.md lists every column with its unit). Lengths are in mm
-and error angles in degrees whatever the robot's unit; configurations are in rad; energies
-in the problem's energy unit. In the file, a list (``tags``, ``stop_levels``,
-``non_default_params``) is space-separated and a vector (configurations, target
-positions, traces, postures) is space-separated numbers in one cell.
+A row is one solve; its columns, with type, unit and meaning, are declared in
+:mod:`ikbench.bench.schema` (and listed in docs/reports.md). Lengths are in mm and error
+angles in degrees whatever the robot's unit; configurations are in rad; energies in the
+problem's energy unit. In memory and in ``results.jsonl`` a list (``tags``,
+``stop_levels``, ``non_default_params``) is a tuple and a vector (configurations, target
+positions, traces, postures) a numpy array; this module's writer is where they become
+text: in the CSV, a list is space-separated and a vector is space-separated numbers in one
+cell (:func:`file_cell`).
 
 :func:`read_results` turns a file into a typed frame: numbers as numbers, ``verified`` as
 bool, lists as tuples, vectors as numpy arrays and each ``param_<name>`` cell as the value
@@ -35,56 +38,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ikbench.bench import schema
+
 PARAM_PREFIX = "param_"
-# What the cells of each column hold (full-match patterns, first match wins); the cells of
-# any other column are numbers where every one parses as a number, else text.
-_KINDS = (
-    ("text", "problem_id|problem_hash|suite|family|robot|length_unit|method|method_label|"
-     r"status|method_status|message|versions|env_id|t\d+_frame|energy_ref_source_l\d+"),
-    ("int", r"dof|n_levels|n_targets|seed|max_iter|iterations|restarts|max_restarts|"
-     r"timing_runs|t\d+_level"),
-    ("bool", "verified|meets_ikbench_tol|meets_tracik_tol|negative_gap"),
-    ("words", "tags|non_default_params"),
-    ("ints", "stop_levels"),
-    ("vector", r"q0_rad|q_final_rad|t\d+_target_mm|trace_energy_l\d+|posture_(q0|final)_mm"),
-    ("int_vector", "posture_parents"),
-    ("param", PARAM_PREFIX + r"\w+"),
-)  # fmt: skip
-_KIND_PATTERNS = [(kind, re.compile(pattern)) for kind, pattern in _KINDS]
-
 # Columns measured by a clock: the only ones that may differ between two runs of a suite.
-TIMING_COLUMNS = (
-    "wall_time_s",
-    "time_per_iter_s",
-    "time_to_success_s",
-    "wall_time_spread_s",
-    "timing_runs",  # repeats are made only for queries under 10 ms
-    "floor_time_per_iter_s",
-)
-
-# Column order of the file, group by group: identity, stopping rule, method, outcome, each
-# level's columns, each target's columns, configurations and postures, traces, provenance;
-# columns of other kinds keep their order after these.
-_COLUMN_GROUPS = (
-    "problem_id problem_hash suite family robot dof length_unit n_levels n_targets tags seed",
-    "stop_energy_tol stop_position_tol_mm stop_orientation_tol_deg stop_levels max_iter",
-    "method method_label param_{name} non_default_params",
-    "status method_status verified meets_ikbench_tol meets_tracik_tol message iterations "
-    "wall_time_s time_per_iter_s floor_time_per_iter_s restarts time_to_success_s budget_ms "
-    "max_restarts timing_runs wall_time_spread_s "
-    "limit_violation q_dist_rad negative_gap",
-    "energy_l{n} pos_err_mm_l{n} rot_err_deg_l{n} energy_ref_l{n} energy_gap_l{n} "
-    "energy_ref_source_l{n}",
-    "t{n}_frame t{n}_target_mm t{n}_level t{n}_pos_err_mm t{n}_rot_err_deg",
-    "q0_rad q_final_rad posture_parents posture_q0_mm posture_final_mm",
-    "trace_energy_l{n}",
-    "env_id versions",
-)
-_ORDER = [
-    (group, member, re.compile(name.replace("{n}", r"(?P<n>\d+)").replace("{name}", r"(?P<p>\w+)")))
-    for group, names in enumerate(_COLUMN_GROUPS)
-    for member, name in enumerate(names.split())
-]
+TIMING_COLUMNS = schema.TIMING_COLUMNS
 
 
 ENV_COLUMN = "env_id"
@@ -131,9 +89,26 @@ def legacy_environments(results: pd.DataFrame) -> dict[str, dict[str, str]]:
     return row_environments({LEGACY_VERSIONS: text} for text in results[LEGACY_VERSIONS])
 
 
+def file_cell(name: str, value: Any) -> Any:
+    """The CSV cell of ``value`` in column ``name``: a vector as space-separated numbers
+    (to its column's significant digits), a list as space-separated items; anything
+    else (text already, numbers, missing values) as it is."""
+    column = schema.column_of(name)
+    if column is None or isinstance(value, str) or _missing(value):
+        return value
+    if column.dtype == "vector":
+        return format_vector(value, column.digits)
+    if column.dtype == "int_vector":
+        return format_list(int(v) for v in np.asarray(value).ravel())
+    if column.dtype in ("words", "ints"):
+        return format_list(value)
+    return value
+
+
 def _file_row(row: Mapping[str, Any]) -> dict[str, Any]:
-    """A row as the CSV holds it: its environment as ``env_id`` alone."""
-    row = dict(row)
+    """A row as the CSV holds it: vectors and lists as text, its environment as ``env_id``
+    alone."""
+    row = {name: file_cell(name, value) for name, value in row.items()}
     environment = _row_environment(row)
     row.pop(ENVIRONMENT, None)
     if environment and ENV_COLUMN not in row:
@@ -145,6 +120,12 @@ def _file_row(row: Mapping[str, Any]) -> dict[str, Any]:
 def format_vector(values: Iterable[float], digits: int = 12) -> str:
     """Space-separated floats, round-trippable to ``digits`` significant digits."""
     return " ".join(f"{v:.{digits}g}" for v in np.asarray(values, dtype=float).ravel())
+
+
+def significant(values: Iterable[float], digits: int = 12) -> np.ndarray:
+    """``values`` rounded to ``digits`` significant digits: the numbers
+    :func:`format_vector` writes, as :func:`parse_vector` reads them back."""
+    return np.array([float(f"{v:.{digits}g}") for v in np.asarray(values, dtype=float).ravel()])
 
 
 def parse_vector(text: Any) -> np.ndarray:
@@ -172,23 +153,11 @@ def _missing(value: Any) -> bool:
     return value is None or (isinstance(value, float) and np.isnan(value))
 
 
-def _order_key(position: int, column: str) -> tuple[int, int, str, int]:
-    for group, member, pattern in _ORDER:
-        if match := pattern.fullmatch(column):
-            fields = match.groupdict()
-            return group, int(fields.get("n") or 0), fields.get("p") or "", member
-    return len(_COLUMN_GROUPS), 0, "", position
-
-
 def ordered_columns(columns: Iterable[str]) -> list[str]:
     """``columns`` in the file's order (see the module docstring)."""
     columns = list(columns)
-    keys = {c: _order_key(i, c) for i, c in enumerate(columns)}
+    keys = {c: schema.order_key(i, c) for i, c in enumerate(columns)}
     return sorted(columns, key=keys.__getitem__)
-
-
-def _kind(name: str) -> str | None:
-    return next((kind for kind, pattern in _KIND_PATTERNS if pattern.fullmatch(name)), None)
 
 
 def _write_csv(
@@ -197,7 +166,8 @@ def _write_csv(
     frame = pd.DataFrame([_file_row(row) for row in rows])
     for name in frame.columns:  # integers stay integers where some rows lack the column
         values = frame[name]
-        if _kind(name) == "int" and values.dtype.kind == "f" and (values.dropna() % 1 == 0).all():
+        whole = values.dtype.kind == "f" and (values.dropna() % 1 == 0).all()
+        if schema.dtype_of(name) == "int" and whole:
             frame[name] = values.astype("Int64")
     frame[ordered_columns(frame.columns)].to_csv(target, index=False, compression=compression)
 
@@ -214,7 +184,7 @@ def _split_traces(rows: Iterable[Mapping[str, Any]]) -> tuple[list[dict], list[d
     for row in rows:
         row = dict(row)
         trace = {k: row.pop(k) for k in [k for k in row if TRACE_COLUMN.fullmatch(k)]}
-        if any(isinstance(v, str) and v for v in trace.values()):
+        if any(np.size(v) and not (isinstance(v, str) and not v.strip()) for v in trace.values()):
             traces.append({**{k: row.get(k, "") for k in TRACE_KEY}, **trace})
         plain.append(row)
     return plain, traces
@@ -273,8 +243,8 @@ _CONVERT = {
 
 
 def _typed(name: str, column: pd.Series) -> pd.Series:
-    kind = _kind(name)
-    return _as_float(column) if kind is None else _CONVERT[kind](column)
+    dtype = schema.dtype_of(name)
+    return _as_float(column) if dtype in (None, "float") else _CONVERT[dtype](column)
 
 
 def read_results(path: Path | str | io.StringIO) -> pd.DataFrame:

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from ikbench.bench.run.job import Job
-from ikbench.bench.run.solve import solve_one
+from ikbench.bench.run.solve import solve_job
 from ikbench.methods.framework.protocol import MethodParameterError
 from ikbench.methods.framework.registry import parse_method_spec
 from ikbench.problems import (
@@ -77,7 +77,7 @@ def conflicting_problem(max_iter: int = 150) -> Problem:
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_converges_on_reachable_two_level_problems(method: str, seed: int) -> None:
     problem = reachable_problem(get_robot("paper9"), seed)
-    solve = solve_one(Job(problem, parse_method_spec(method)))
+    solve = solve_job(Job(problem, parse_method_spec(method)))
     assert solve.row["status"] == "converged", solve.row["message"]
     assert solve.row["verified"]
     assert solve.row["energy_l0"] < TOL and solve.row["energy_l1"] < TOL
@@ -100,14 +100,14 @@ def test_converges_on_reachable_two_level_problems(method: str, seed: int) -> No
 )
 def test_variants_converge_on_a_reachable_problem(spec: str) -> None:
     problem = reachable_problem(get_robot("paper9"), 3, spread=0.2)
-    solve = solve_one(Job(problem, parse_method_spec(spec)))
+    solve = solve_job(Job(problem, parse_method_spec(spec)))
     assert solve.row["status"] == "converged", solve.row["message"]
 
 
 @pytest.mark.parametrize("method", STRICT)
 def test_strict_methods_keep_the_top_level_on_a_conflicting_problem(method: str) -> None:
     problem = conflicting_problem()
-    solve = solve_one(Job(problem, parse_method_spec(method)))
+    solve = solve_job(Job(problem, parse_method_spec(method)))
     assert solve.row["status"] == "max_iter"  # level 1 cannot reach 0.1
     assert solve.row["energy_l0"] < TOL
     assert solve.row["energy_l1"] > 1e3  # the conflict is real: level 1 stays far off
@@ -115,7 +115,7 @@ def test_strict_methods_keep_the_top_level_on_a_conflicting_problem(method: str)
 
 def test_mink_with_weights_reports_its_top_level_error_honestly() -> None:
     problem = conflicting_problem()
-    solve = solve_one(Job(problem, parse_method_spec("mink")))
+    solve = solve_job(Job(problem, parse_method_spec("mink")))
     evaluation = evaluate(problem, solve.result.q)
     assert solve.row["energy_l0"] == pytest.approx(evaluation.level_energy[0], rel=1e-12)
     assert solve.result.level_energy_trace[-1] == pytest.approx(evaluation.level_energy)
@@ -130,7 +130,7 @@ def test_joint_limits_are_respected() -> None:
     robot = Robot("paper9-limited", model, "mm", base.reach, base.frames, "code:test")
     problem = reachable_problem(robot, 4)
     for method in BASELINES:
-        solve = solve_one(Job(problem, parse_method_spec(method)))
+        solve = solve_job(Job(problem, parse_method_spec(method)))
         assert solve.row["status"] == "converged", (method, solve.row["message"])
         assert solve.row["limit_violation"] <= 1e-9, method
 
@@ -160,7 +160,7 @@ def test_unknown_choices_are_refused(spec: str) -> None:
 @pytest.mark.parametrize("method", BASELINES)
 def test_paper_tests_reach_v1_below_tolerance_with_defaults(method: str) -> None:
     for problem in paper_problems()[:4]:
-        solve = solve_one(Job(problem, parse_method_spec(method)))
+        solve = solve_job(Job(problem, parse_method_spec(method)))
         assert solve.row["status"] == "converged", (problem.id, solve.row["message"])
         assert solve.row["iterations"] < problem.max_iter
 
@@ -168,7 +168,7 @@ def test_paper_tests_reach_v1_below_tolerance_with_defaults(method: str) -> None
 def test_dls_and_hqp_agree_without_joint_limits() -> None:
     """Same damped lexicographic least squares by two routes (projectors vs QP cascade)."""
     problem = paper_problems()[1]
-    dls = solve_one(Job(problem, parse_method_spec("dls_nullspace"))).result
-    hqp = solve_one(Job(problem, parse_method_spec("hqp"))).result
+    dls = solve_job(Job(problem, parse_method_spec("dls_nullspace"))).result
+    hqp = solve_job(Job(problem, parse_method_spec("hqp"))).result
     assert dls.iterations == hqp.iterations
     np.testing.assert_allclose(dls.level_energy_trace, hqp.level_energy_trace, rtol=1e-6)

@@ -22,7 +22,7 @@ from _plugin_sources import sandbox_registry
 
 from ikbench.bench.measure.benchmarks import paper_tests
 from ikbench.bench.run.job import Job
-from ikbench.bench.run.solve import solve_one
+from ikbench.bench.run.solve import solve_job
 from ikbench.methods.framework.plugins import load_plugins
 from ikbench.methods.framework.registry import method_origin, parse_method_spec
 
@@ -115,8 +115,8 @@ def test_the_example_module_loads_with_plugin_path_and_converges() -> None:
     assert str(MODULE_FILE) in method_origin("jacobian_transpose")
     variant = parse_method_spec("jacobian_transpose")
     for problem in paper_tests():  # reachable for the top level; verified by the evaluator
-        row = solve_one(Job(problem, variant, "paper")).row
+        row = solve_job(Job(problem, variant, "paper")).row
         assert row["status"] == "converged" and row["verified"], (problem.id, row["message"])
         assert row["energy_l0"] < 0.1
     weighted_equally = parse_method_spec("jacobian_transpose:level_weight=1.0")
-    assert solve_one(Job(paper_tests()[0], weighted_equally)).row["status"] != "error"
+    assert solve_job(Job(paper_tests()[0], weighted_equally)).row["status"] != "error"

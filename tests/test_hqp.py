@@ -10,7 +10,7 @@ from _factories import LIMIT_RAD, fk, limited_paper9
 
 import ikbench.methods.hqp as hqp_module
 from ikbench.bench.run.job import Job
-from ikbench.bench.run.solve import solve_one
+from ikbench.bench.run.solve import solve_job
 from ikbench.methods.framework.registry import parse_method_spec
 from ikbench.problems import (
     Problem,
@@ -55,7 +55,7 @@ def test_unreachable_g1_problem_ends_without_error() -> None:
     (problem,) = [
         p for p in build_suite("unreachable", 25, None, ["g1"]) if p.id == UNREACHABLE_G1_ID
     ]
-    solve = solve_one(Job(problem, parse_method_spec("hqp")))
+    solve = solve_job(Job(problem, parse_method_spec("hqp")))
     assert solve.row["status"] != Status.ERROR, solve.row["message"]
     assert np.all(np.isfinite(solve.result.q))
     assert solve.result.info["qp_fallbacks"] <= solve.result.info["qp_solves"]
@@ -65,7 +65,7 @@ def test_q0_beyond_limits_by_more_than_max_step_is_feasible() -> None:
     """The limits box clipped into the max_step box is never empty: from q0 = 0.9 rad
     (0.3 rad past the limit, max_step 0.1 rad) the first steps are -0.1 rad per joint."""
     problem = conflicting_limited_problem(0.9)
-    solve = solve_one(Job(problem, parse_method_spec("hqp:max_step=0.1")))
+    solve = solve_job(Job(problem, parse_method_spec("hqp:max_step=0.1")))
     assert solve.row["status"] != Status.ERROR, solve.row["message"]
     assert solve.result.info["qp_fallbacks"] == 0
     assert evaluate(problem, solve.result.q).limit_violation == 0.0
@@ -108,7 +108,7 @@ def test_conflicting_levels_at_the_limits_keep_the_top_level() -> None:
     """Level 1 conflicts with level 0 and with the limits: level 0 still converges, within
     the limits, and the lower level does not degrade it."""
     problem = conflicting_limited_problem(0.0)
-    solve = solve_one(Job(problem, parse_method_spec("hqp")))
+    solve = solve_job(Job(problem, parse_method_spec("hqp")))
     assert solve.row["status"] == Status.CONVERGED, solve.row["message"]
     assert evaluate(problem, solve.result.q).limit_violation == 0.0
     assert np.any(np.abs(solve.result.q) == LIMIT_RAD)  # a limit binds

@@ -103,7 +103,7 @@ def test_a_failed_report_is_a_non_zero_exit_and_keeps_the_results(tmp_path, monk
     def broken(*args, **kwargs):
         raise RuntimeError("deliberately broken report")
 
-    monkeypatch.setattr("ikbench.bench.cli.run.rebuild_report", broken)
+    monkeypatch.setattr("ikbench.bench.run.pipeline.rebuild_report", broken)
     args = ["run", "--quiet", "--no-reference", "--suite", "paper", "--method", "spring_zeta"]
     assert main([*args, "--out", str(tmp_path)]) == 1
     assert "the report failed; results.csv is kept" in capsys.readouterr().err

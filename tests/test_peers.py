@@ -15,7 +15,7 @@ import pytracik
 
 from ikbench.bench.run.batch import run
 from ikbench.bench.run.job import Job
-from ikbench.bench.run.solve import solve_once
+from ikbench.bench.run.solve import solve_start
 from ikbench.methods import parse_method_spec
 from ikbench.methods.framework.capabilities import capabilities_of
 from ikbench.methods.framework.rtb_model import kinematic_urdf, rtb_ets
@@ -168,7 +168,7 @@ def test_a_false_success_from_an_adapter_is_caught(spec) -> None:
     """With a tolerance far looser than the rule, the library claims success at a q that
     misses the target; the harness records ``unverified``."""
     problem = build_suite("pose", 1, robots=["panda"])[0]
-    solve = solve_once(Job(problem, parse_method_spec(spec)))
+    solve = solve_start(Job(problem, parse_method_spec(spec)))
     assert solve.result.status == Status.CONVERGED  # the library's claim
     assert not evaluate(problem, solve.result.q).converged
     assert solve.row["status"] == Status.UNVERIFIED and not solve.row["verified"]
@@ -204,7 +204,7 @@ def test_a_position_only_pose_uses_the_toolbox_mask() -> None:
     target = dataclasses.replace(problem.targets[0], rotation=None, km=0.0)
     position_only = dataclasses.replace(problem, targets=(target,))
     assert capabilities_of(parse_method_spec("tracik").create()).refusal(position_only)
-    solve = solve_once(Job(position_only, parse_method_spec("rtb_lm")))
+    solve = solve_start(Job(position_only, parse_method_spec("rtb_lm")))
     assert solve.row["status"] == Status.CONVERGED
     assert solve.row["pos_err_mm_l0"] <= position_only.stopping.position_tol * 1000.0
     assert math.isnan(solve.row["rot_err_deg_l0"]) or solve.row["rot_err_deg_l0"] >= 0

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ikbench.bench.run.job import Job
-from ikbench.bench.run.solve import solve_one
+from ikbench.bench.run.solve import solve_job
 from ikbench.methods.framework.registry import parse_method_spec
 from ikbench.problems import ReferenceSettings, evaluate, generate, paper_problems
 from ikbench.problems import reference as reference_module
@@ -90,7 +90,7 @@ def test_references_are_cached_and_known_entries_kept(tmp_path, monkeypatch):
 def test_rows_carry_the_per_level_optimality_gap(tmp_path, monkeypatch):
     monkeypatch.setenv("IKBENCH_CACHE", str(tmp_path))
     problem = with_reference(generate("conflict", 1, seed=0)[0], CHEAP)
-    row = solve_one(Job(problem, parse_method_spec("spring_zeta"))).row
+    row = solve_job(Job(problem, parse_method_spec("spring_zeta"))).row
     for level in range(problem.n_levels):
         reference = problem.reference_level_energy[level]
         assert row[f"energy_ref_l{level}"] == reference
@@ -98,9 +98,9 @@ def test_rows_carry_the_per_level_optimality_gap(tmp_path, monkeypatch):
 
 
 def _verified_final(problem, spec: str) -> np.ndarray:
-    row = solve_one(Job(problem, parse_method_spec(spec))).row
+    row = solve_job(Job(problem, parse_method_spec(spec))).row
     assert row["verified"], (problem.id, spec)
-    return np.fromstring(row["q_final_rad"], sep=" ")
+    return np.asarray(row["q_final_rad"])
 
 
 def test_best_known_keeps_a_polished_final_below_a_weak_reference(tmp_path, monkeypatch):
@@ -189,13 +189,13 @@ def test_best_known_takes_a_final_a_hair_outside_the_limits(tmp_path, monkeypatc
 def test_a_failed_reference_keeps_the_rows_names_the_cause_and_fails_the_run(tmp_path, monkeypatch):
     from ikbench.bench.cli import main
     from ikbench.bench.results import read_results
-    from ikbench.bench.run import references
+    from ikbench.bench.run import reference_pass
 
     def broken(problem, finals):
         raise ValueError("solver exploded")
 
     monkeypatch.setenv("IKBENCH_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setattr(references, "best_known", broken)
+    monkeypatch.setattr(reference_pass, "best_known", broken)
     out = tmp_path / "run"
     args = ["run", "--suite", "conflict", "--robot", "paper9", "--count", "1", "--quiet"]
     assert main([*args, "--method", "spring_zeta", "--out", str(out)]) == 1

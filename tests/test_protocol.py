@@ -18,7 +18,7 @@ from ikbench.bench.report.stats import mcnemar_p, paired_comparison, rate
 from ikbench.bench.results import TIMING_COLUMNS, read_results
 from ikbench.bench.run.job import Attempts, Job
 from ikbench.bench.run.rows import tolerance_checks
-from ikbench.bench.run.solve import MAX_STARTS, restart_configuration, solve_one
+from ikbench.bench.run.solve import MAX_STARTS, restart_configuration, solve_job
 from ikbench.methods import parse_method_spec
 from ikbench.problems import ROBOTS, Status, build_suite, evaluate, get_family
 from ikbench.problems.generation import mid_configuration
@@ -36,7 +36,7 @@ ONE_START = Attempts()
 
 
 def _row(problem, spec: str, attempts: Attempts = ONE_START, suite: str = "pose") -> dict:
-    return solve_one(Job(problem, parse_method_spec(spec), suite, attempts=attempts)).row
+    return solve_job(Job(problem, parse_method_spec(spec), suite, attempts=attempts)).row
 
 
 def _within_limits(robot, q) -> bool:
@@ -98,21 +98,26 @@ def test_restart_configurations_are_seeded_by_the_problem_and_within_limits():
     assert floating.robot.is_configuration(restart_configuration(floating, 1))
 
 
+def _untimed(row: dict) -> dict:
+    """The row without its timing columns, vectors as lists (comparable with ``==``)."""
+    return {
+        k: v.tolist() if isinstance(v, np.ndarray) else v
+        for k, v in row.items()
+        if k not in TIMING_COLUMNS
+    }
+
+
 def test_a_restart_rescues_a_method_and_the_row_says_so():
     problem = _pose("ur5", 1)[0]
     single = _row(problem, "test_fails_from_mid")
     assert not single["verified"] and single["restarts"] == 0
     row = _row(problem, "test_fails_from_mid", Attempts(restarts=3))
     assert row["verified"] and row["restarts"] == 1 and row["max_restarts"] == 3
-    np.testing.assert_allclose(
-        np.fromstring(row["q0_rad"], sep=" "), restart_configuration(problem, 1), atol=1e-11
-    )
+    np.testing.assert_allclose(row["q0_rad"], restart_configuration(problem, 1), atol=1e-11)
     assert 0 < row["time_to_success_s"] <= row["wall_time_s"]
     assert row["iterations"] > 1  # the failed start's iteration counts too
     again = _row(problem, "test_fails_from_mid", Attempts(restarts=3))
-    assert {k: v for k, v in row.items() if k not in TIMING_COLUMNS} == {
-        k: v for k, v in again.items() if k not in TIMING_COLUMNS
-    }
+    assert _untimed(row) == _untimed(again)
 
 
 def test_every_method_starts_from_the_same_restart_configurations():
@@ -123,10 +128,10 @@ def test_every_method_starts_from_the_same_restart_configurations():
     assert math.isnan(never["time_to_success_s"])
     starts = [np.array(problem.q0)] + [restart_configuration(problem, k) for k in (1, 2)]
     # the row of a failed query is its best start's: one of the three, for both methods
-    q0 = np.fromstring(never["q0_rad"], sep=" ")
+    q0 = np.asarray(never["q0_rad"])
     assert any(np.allclose(q0, s, atol=1e-11) for s in starts)
     if not rows[1]["verified"]:
-        q0 = np.fromstring(rows[1]["q0_rad"], sep=" ")
+        q0 = np.asarray(rows[1]["q0_rad"])
         assert any(np.allclose(q0, s, atol=1e-11) for s in starts)
 
 
@@ -153,7 +158,7 @@ def test_methods_take_the_floating_base_and_keep_unit_quaternions(spec):
     problem = build_suite("whole-body", 1, 0)[0]
     row = _row(problem, spec, suite="whole-body")
     assert row["status"] not in (Status.ERROR, Status.NOT_APPLICABLE), row["message"]
-    q = np.fromstring(row["q_final_rad"], sep=" ")
+    q = np.asarray(row["q_final_rad"])
     assert problem.robot.is_configuration(q)
     assert row["iterations"] > 0 and np.isfinite(row["energy_l0"])
 

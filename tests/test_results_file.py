@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
+from ikbench.bench import schema
 from ikbench.bench.results import ordered_columns, read_results, results_frame, write_results
 from ikbench.bench.run.batch import run
 from ikbench.methods import parse_method_spec
@@ -27,11 +31,11 @@ def test_the_reader_gives_back_typed_values(tmp_path):
     )
     assert np.allclose(frame["stop_position_tol_mm"][2:], 0.1)  # 0.1 mm whatever the unit
     assert frame["tags"][0] == ("paper", "test1")
-    for i, row in enumerate(rows):
+    for i, row in enumerate(rows):  # a row in memory holds what the file gives back
         q = frame["q_final_rad"][i]
-        assert isinstance(q, np.ndarray) and np.allclose(
-            q, [float(v) for v in row["q_final_rad"].split()]
-        )
+        assert isinstance(row["q_final_rad"], np.ndarray) and isinstance(q, np.ndarray)
+        np.testing.assert_array_equal(q, row["q_final_rad"])
+        assert row["tags"] == frame["tags"][i] and row["stop_levels"] == frame["stop_levels"][i]
     pd.testing.assert_frame_equal(results_frame(rows), frame)
 
 
@@ -48,3 +52,30 @@ def test_columns_are_grouped_identity_method_outcome_levels_targets_provenance()
 def test_an_empty_file_reads_as_an_empty_frame(tmp_path):
     (tmp_path / "results.csv").write_text("\n")
     assert read_results(tmp_path / "results.csv").empty
+
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "reports.md"
+
+
+def _documented_columns(text: str) -> list[str]:
+    """The column names of the generated table in docs/reports.md."""
+    table = text.split(schema.TABLE_BEGIN)[1].split(schema.TABLE_END)[0]
+    return re.findall(r"^\| `([^`]+)` \|", table, flags=re.MULTILINE)
+
+
+def test_the_documented_columns_are_the_declared_ones():
+    text = DOC.read_text()
+    documented, declared = _documented_columns(text), [c.name for c in schema.COLUMNS]
+    assert sorted(set(declared) - set(documented)) == []  # every declared column documented
+    assert sorted(set(documented) - set(declared)) == []  # every documented column declared
+    assert schema.with_table(text) == text, "run: python -m ikbench.bench.schema --write " + str(
+        DOC
+    )
+
+
+def test_pattern_columns_match_their_instances_only():
+    assert schema.column_of("energy_gap_l12").name == "energy_gap_l{L}"
+    assert schema.column_of("t3_target_mm").dtype == "vector"
+    assert schema.column_of("param_alpha").dtype == "param"
+    assert schema.column_of("energy_l") is None and schema.column_of("unknown") is None
+    assert schema.column_of("trace_energy_l0").digits == 6

@@ -9,7 +9,7 @@ import pytest
 
 from ikbench.bench.run.batch import run
 from ikbench.bench.run.job import Job
-from ikbench.bench.run.solve import solve_one
+from ikbench.bench.run.solve import solve_job
 from ikbench.methods import (
     Method,
     MethodParameterError,
@@ -65,7 +65,7 @@ def test1() -> Problem:
 
 
 def test_a_false_claim_of_convergence_is_not_believed(test1: Problem) -> None:
-    solve = solve_one(Job(test1, parse_method_spec("test_claims_success")))
+    solve = solve_job(Job(test1, parse_method_spec("test_claims_success")))
     assert solve.row["status"] == "unverified"
     assert solve.row["method_status"] == "converged"
     assert solve.row["verified"] is False
@@ -81,18 +81,18 @@ def test_a_raising_method_is_an_error_row_and_the_run_goes_on(test1: Problem) ->
 
 
 def test_wrong_size_and_non_finite_results(test1: Problem) -> None:
-    wrong = solve_one(Job(test1, parse_method_spec("test_wrong_size"))).row
+    wrong = solve_job(Job(test1, parse_method_spec("test_wrong_size"))).row
     assert wrong["status"] == "error"
     assert "shape (3,), expected (9,)" in wrong["message"]
-    nan = solve_one(Job(test1, parse_method_spec("test_not_finite"))).row
+    nan = solve_job(Job(test1, parse_method_spec("test_not_finite"))).row
     assert nan["status"] == "diverged"
     assert math.isnan(nan["energy_l0"])
 
 
 def test_rows_carry_parameters_units_and_per_target_errors(test1: Problem) -> None:
-    row = solve_one(Job(test1, parse_method_spec("multiplier:alpha=0.3"))).row
+    row = solve_job(Job(test1, parse_method_spec("multiplier:alpha=0.3"))).row
     assert (row["param_alpha"], row["param_delta"]) == (0.3, "problem")
-    assert row["non_default_params"] == "alpha"
+    assert row["non_default_params"] == ("alpha",)
     assert row["method_label"] == "multiplier:alpha=0.3"
     for column in ("wall_time_s", "t0_pos_err_mm", "t0_rot_err_deg", "t1_pos_err_mm"):
         assert column in row
@@ -100,11 +100,11 @@ def test_rows_carry_parameters_units_and_per_target_errors(test1: Problem) -> No
     energy = 0.5 * row["t0_pos_err_mm"] ** 2 + 0.5 * km * math.radians(row["t0_rot_err_deg"]) ** 2
     assert energy == pytest.approx(row["energy_l0"], rel=1e-9)
     assert row["wall_time_s"] > 0
-    assert len(row["q_final_rad"].split()) == 9
+    assert row["q_final_rad"].shape == (9,)
 
 
 def test_result_carries_the_evaluators_errors(test1: Problem) -> None:
-    solve = solve_one(Job(test1, parse_method_spec("spring_zeta")))
+    solve = solve_job(Job(test1, parse_method_spec("spring_zeta")))
     evaluation = solve.result.evaluation
     assert evaluation is not None and evaluation.converged
     assert evaluation.target_position_error[0] * 1.0 == pytest.approx(solve.row["t0_pos_err_mm"])

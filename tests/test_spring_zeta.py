@@ -7,7 +7,7 @@ import pytest
 from _factories import two_level_problem
 
 from ikbench.bench.run.job import Job
-from ikbench.bench.run.solve import solve_one
+from ikbench.bench.run.solve import solve_job
 from ikbench.methods import SpringZeta, next_zeta, parse_method_spec
 from ikbench.methods.spring_zeta import initial_zeta, level_scales
 from ikbench.problems import build_suite, paper_problems
@@ -59,9 +59,9 @@ def test_sequential_scaling_keeps_level_1_on_three_level_problems() -> None:
     uniform reading of Eq. 33 cannot (it fades levels 1 and 2 together)."""
     problems = build_suite("multilevel", 2, 3, robots=("paper9", "paper9-planar"))
     assert problems and all(p.n_levels == 3 for p in problems)
-    sequential = [solve_one(Job(p, parse_method_spec("spring_zeta"))).row for p in problems]
+    sequential = [solve_job(Job(p, parse_method_spec("spring_zeta"))).row for p in problems]
     uniform = [
-        solve_one(Job(p, parse_method_spec("spring_zeta:level_scaling=uniform"))).row
+        solve_job(Job(p, parse_method_spec("spring_zeta:level_scaling=uniform"))).row
         for p in problems
     ]
     assert all(row["status"] == "converged" for row in sequential)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ikbench.bench.run.plan import Selection
 from ikbench.methods import load_plugins
 from ikbench.methods.framework.plugins import ENTRY_POINT_GROUP, ENV_VAR
 from ikbench.problems.suites import DEFAULT_SIZE, SIZES
@@ -57,4 +58,18 @@ def add_selection_arguments(parser: argparse.ArgumentParser, suites_help: str) -
         default=DEFAULT_SIZE,
         help=f"problems per robot of the generated suites (default {DEFAULT_SIZE}): "
         + ", ".join(f"{s}" for s in SIZES),
+    )
+
+
+def selection_of(args: argparse.Namespace) -> Selection:
+    """The :class:`Selection` of the arguments of :func:`add_selection_arguments` (and of
+    ``--problems``, where a command has it)."""
+    return Selection(
+        suites=args.suite,
+        files=tuple(getattr(args, "problems", None) or ()),
+        count=args.count,
+        seed=args.seed,
+        robots=getattr(args, "robot", None),
+        size=getattr(args, "size", DEFAULT_SIZE),
+        methods=args.method,
     )

@@ -5,14 +5,16 @@ from __future__ import annotations
 
 import argparse
 
-from ikbench.bench.cli.options import add_selection_arguments
-from ikbench.bench.cli.run import jobs_of
+from ikbench.bench.cli.options import add_selection_arguments, selection_of
 from ikbench.bench.measure.overhead import (
     OverheadFigure,
     format_overhead_table,
     measure_overhead,
 )
 from ikbench.bench.run.executors import Executor, SerialExecutor, make_executor
+from ikbench.bench.run.job import Attempts
+from ikbench.bench.run.pipeline import plan
+from ikbench.problems.exceptions import IkBenchError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -35,7 +37,11 @@ def main(args: argparse.Namespace) -> int:
     Executors are measured in turn, ``--repeat`` times; the repeat with the least elapsed
     time of each is shown (the machine is shared and noisy).
     """
-    jobs = jobs_of(args)
+    if args.repeat < 1:
+        raise IkBenchError(f"--repeat must be >= 1, got {args.repeat}")
+    # every job is also timed --repeat times (below 10 ms), as it was when this command
+    # shared ``ikbench run``'s reading of the arguments
+    jobs = plan(selection_of(args), Attempts(repeat=args.repeat))
     counts = args.workers or [2]
     best: dict[int, OverheadFigure] = {}
     for _ in range(max(1, args.repeat)):

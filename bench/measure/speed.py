@@ -17,7 +17,7 @@ import pandas as pd
 from ikbench.bench.run.floor import floor_time_per_iteration
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.plan import PEER_METHODS
-from ikbench.bench.run.solve import solve_one
+from ikbench.bench.run.solve import solve_job
 from ikbench.methods import MethodVariant, UnknownMethodError, get_method_class, parse_method_spec
 from ikbench.methods.framework.capabilities import capabilities_of
 from ikbench.problems import ROBOTS, SUITES, Problem, Status, build_suite, paper_problems
@@ -141,7 +141,7 @@ def median_solve_time(
 ) -> float:
     """Median over problems of the best of ``repeat`` wall times of ``solve`` alone, s."""
     best = [
-        min(solve_one(Job(p, variant)).row["wall_time_s"] for _ in range(repeat)) for p in problems
+        min(solve_job(Job(p, variant)).row["wall_time_s"] for _ in range(repeat)) for p in problems
     ]
     return float(np.median(best))
 
@@ -179,7 +179,7 @@ def peer_speed_table(
     for variant in variants:
         best, iterations, verified, refused = [], [], 0, 0
         for problem in problems:
-            rows = [solve_one(Job(problem, variant)).row for _ in range(repeat)]
+            rows = [solve_job(Job(problem, variant)).row for _ in range(repeat)]
             if rows[0]["status"] == Status.NOT_APPLICABLE:
                 refused += 1
                 continue

@@ -1,9 +1,11 @@
-"""A whole ``ikbench run`` execution: executor, append-as-you-go store, resume, Ctrl-C.
+"""The solves of a run: the jobs not yet in the store, on the caller's executor, each row
+appended to the store as it finishes, with a progress bar.
 
-Rows go to ``results.jsonl`` in the output directory as solves finish. ``--resume DIR``
-keeps the rows already there and runs only the jobs whose :func:`bench.store.solve_key` is
-missing. On Ctrl-C (SIGINT), SIGTERM or SIGHUP, the workers are stopped, ``results.csv`` is
-written from the store with every finished row, and the command exits with status 130.
+Rows go to ``results.jsonl`` in the output directory as solves finish. A resumed store
+keeps the rows already there, and only the jobs whose :attr:`ikbench.bench.run.job.Job.key`
+it lacks run. On Ctrl-C (SIGINT), SIGTERM or SIGHUP, the workers are stopped,
+``results.csv`` is written from the store with every finished row, and
+:class:`RunInterrupted` says where they are (``ikbench run`` then exits with status 130).
 """
 
 from __future__ import annotations
@@ -11,7 +13,6 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,7 @@ from tqdm.auto import tqdm
 
 from ikbench.bench.processes import interrupt_on_stop_signals
 from ikbench.bench.results import write_results
-from ikbench.bench.run.executors import Executor, SerialExecutor, executor_metadata, make_executor
+from ikbench.bench.run.executors import Executor, SerialExecutor, executor_metadata
 from ikbench.bench.run.job import Job, SolveKey, row_key
 from ikbench.bench.run.solve import Solve
 from ikbench.bench.run.store import ResultStore, ordered_rows
@@ -29,29 +30,9 @@ from ikbench.problems import Problem, Status
 FAILED_STATUSES = frozenset({Status.ERROR, Status.TIMEOUT})
 
 
-@dataclass
-class BatchOptions:
-    """Execution options of ``ikbench run``.
-
-    Attributes:
-        out_dir: Run directory (``results.jsonl`` and ``results.csv``).
-        workers: Local worker processes (None: serial, in this process).
-        dask: Dask scheduler address or ``local`` (None: no Dask).
-        time_limit_s: Per-solve time limit in seconds (None: none).
-        resume: Keep and skip the solves already in ``out_dir``'s store.
-        quiet: No progress bar.
-        plugins: Plugin specs, loaded in every worker as in the parent.
-        retry_errors: With ``resume``, run the stored ``error`` solves again.
-    """
-
-    out_dir: Path
-    workers: int | None = None
-    dask: str | None = None
-    time_limit_s: float | None = None
-    resume: bool = False
-    quiet: bool = False
-    plugins: Sequence[str] = field(default_factory=tuple)
-    retry_errors: bool = False
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C, SIGTERM or SIGHUP stopped the run; every finished solve is kept in its store.
+    The message says where, and how to finish the run."""
 
 
 PLAIN_PROGRESS_EVERY_S = 10.0
@@ -167,40 +148,37 @@ def write_partial_csv(store: ResultStore, jobs: Sequence[Job]) -> Path:
 
 
 def run_batch(
-    jobs: Sequence[Job], options: BatchOptions, executor: Executor | None = None
+    jobs: Sequence[Job],
+    store: ResultStore,
+    executor: Executor,
+    *,
+    quiet: bool = False,
+    time_limit_s: float | None = None,
 ) -> tuple[list[Solve], dict[str, Any]]:
-    """Run the jobs not yet stored; return every solve of ``jobs`` in job order and metadata.
+    """Run the jobs ``store`` lacks on ``executor`` (which the caller makes and closes);
+    every solve of ``jobs`` in job order, and the execution's run.json entries
+    (``time_limit_s``, the executor's limit, is recorded there).
 
     Raises:
-        SystemExit: 130 after Ctrl-C / SIGTERM / SIGHUP, once the finished rows are saved.
+        RunInterrupted: after Ctrl-C / SIGTERM / SIGHUP, once the finished rows are saved
+            in the store and in ``results.csv``.
     """
-    executor = executor or make_executor(
-        workers=options.workers,
-        dask=options.dask,
-        time_limit_s=options.time_limit_s,
-        plugins=options.plugins,
-    )
     keys = [job.key for job in jobs]
-    store = ResultStore(options.out_dir, resume=options.resume, retry_errors=options.retry_errors)
-    with store:
-        stored = {row_key(row): row for row in store.rows}
-        todo = [job for job, key in zip(jobs, keys, strict=True) if key not in stored]
-        start = time.perf_counter()
-        try:
-            with interrupt_on_stop_signals():
-                new = run_jobs(todo, quiet=options.quiet, executor=executor, store=store)
-        except KeyboardInterrupt:
-            store.sync()
-            path = write_partial_csv(store, jobs)
-            print(
-                f"\nikbench: interrupted; {len(store.rows)} of {len(jobs)} solves saved in "
-                f"{store.path} and {path}; finish with: ikbench run ... --resume "
-                f"{options.out_dir}",
-                file=sys.stderr,
-            )
-            raise SystemExit(130) from None
+    stored = {row_key(row): row for row in store.rows}
+    todo = [job for job, key in zip(jobs, keys, strict=True) if key not in stored]
+    start = time.perf_counter()
+    try:
+        with interrupt_on_stop_signals():
+            new = run_jobs(todo, quiet=quiet, executor=executor, store=store)
+    except KeyboardInterrupt:
+        store.sync()
+        path = write_partial_csv(store, jobs)
+        raise RunInterrupted(
+            f"interrupted; {len(store.rows)} of {len(jobs)} solves saved in {store.path} and "
+            f"{path}; finish with: ikbench run ... --resume {store.path.parent}"
+        ) from None
     solves = _merge(jobs, keys, stored, new)
-    meta = executor_metadata(executor, options.time_limit_s)
+    meta = executor_metadata(executor, time_limit_s)
     meta.update(
         resumed_solves=len(jobs) - len(todo),
         new_solves=len(todo),

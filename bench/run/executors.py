@@ -4,7 +4,7 @@ Every executor yields ``(job index, Solve)`` as solves finish (completion order)
 the harness time of each solve in ``harness_time_s`` (seconds from handing the job over to
 receiving its row), so that the harness overhead can be measured. Wall times in the rows
 are always measured inside the worker around the solve alone
-(:func:`ikbench.bench.run.solve.solve_one`).
+(:func:`ikbench.bench.run.solve.solve_job`).
 
 Every executor also maps a plain function over items (:meth:`Executor.map`), for the work
 around the solves (the reference solutions), on the same workers.
@@ -28,7 +28,7 @@ import numpy as np
 from ikbench.bench import processes
 from ikbench.bench.processes import PARENT_ENV, process_pool
 from ikbench.bench.run.job import Job
-from ikbench.bench.run.solve import Solve, solve_one, unfinished
+from ikbench.bench.run.solve import Solve, solve_job, unfinished
 from ikbench.bench.run.worker_pool import WorkerPool, WorkerSetup
 from ikbench.problems import Status
 from ikbench.problems.exceptions import IkBenchError
@@ -49,6 +49,10 @@ class Executor(Protocol):
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
         """``fn(item)`` for each item, in item order (``fn`` must pickle)."""
+        ...
+
+    def close(self) -> None:
+        """Stop whatever processes the executor still holds (its maker calls it)."""
         ...
 
 
@@ -72,13 +76,16 @@ class SerialExecutor:
     def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
         for index, job in enumerate(jobs):
             start = time.perf_counter()
-            solve = solve_one(job)
+            solve = solve_job(job)
             self.harness_time_s[index] = time.perf_counter() - start
             yield index, solve
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
         """``fn(item)`` for each item, here."""
         return map(fn, items)
+
+    def close(self) -> None:
+        """Nothing to stop."""
 
 
 class ProcessExecutor:
@@ -112,6 +119,10 @@ class ProcessExecutor:
         """``fn(item)`` for each item, in ``workers`` processes (no time limit)."""
         return _process_map(fn, items, self.workers)
 
+    def close(self) -> None:
+        """Stop the worker processes (each batch of solves stops them too)."""
+        self.pool.close()
+
 
 _APPLIED_SETUPS: set[int] = set()
 CHUNK_JOBS = 16  # jobs per Dask task at most: a task costs the scheduler about a millisecond
@@ -125,7 +136,7 @@ def _dask_solve(setup: WorkerSetup, job: Job) -> tuple[dict[str, Any], float]:
     if key not in _APPLIED_SETUPS:
         setup.apply()
         _APPLIED_SETUPS.add(key)
-    row = solve_one(job).row
+    row = solve_job(job).row
     return row, time.perf_counter() - start
 
 
@@ -133,7 +144,7 @@ def _dask_solve_chunk(
     setup: WorkerSetup, jobs: Sequence[Job]
 ) -> list[tuple[dict[str, Any], float] | str]:
     """Task run on a Dask worker: :func:`_dask_solve` for each job of a chunk; a job that
-    fails outside ``solve_one`` gives its message, and the others still run."""
+    fails outside ``solve_job`` gives its message, and the others still run."""
     out: list[tuple[dict[str, Any], float] | str] = []
     for job in jobs:
         try:
@@ -313,6 +324,10 @@ class DaskExecutor:
                     yield result_of(client, future)
             finally:
                 client.cancel(futures)
+
+    def close(self) -> None:
+        """Nothing to stop: each batch of solves connects (and starts a local cluster) for
+        itself, and closes it."""
 
     def _submit_chunk(self, client: Any, indices: list[int], jobs: Sequence[Job]) -> Any:
         chunk = [jobs[i] for i in indices]

@@ -95,7 +95,7 @@ class Job:
         )
 
     @cached_property
-    def solved(self) -> Problem:
+    def problem_for_start(self) -> Problem:
         """The problem the method is given: the problem, from :attr:`start` if set."""
         return (
             self.problem if self.start is None else dataclasses.replace(self.problem, q0=self.start)

@@ -28,7 +28,7 @@ class PlanError(IkBenchError, ValueError):
 
 MULTIPLIER_ALPHAS = tuple(round(0.1 * k, 1) for k in range(2, 13))  # 0.2, 0.3, ..., 1.2
 BASELINE_METHODS: tuple[str, ...] = ("dls_nullspace", "mink", "hqp")
-# The IK solvers practitioners use (issue 11); a problem outside a peer's capabilities (e.g.
+# The IK solvers practitioners use; a problem outside a peer's capabilities (e.g.
 # two frames for the single-pose solvers) is a not_applicable row.
 PEER_METHODS: tuple[str, ...] = (
     "pink",

@@ -1,4 +1,10 @@
-"""The result row of one solve (the columns of :mod:`ikbench.bench.results`)."""
+"""The result row of one solve (the columns declared in :mod:`ikbench.bench.schema`).
+
+Vectors are numpy arrays and lists are tuples: they become text only where a file is
+written (:mod:`ikbench.bench.results`). A vector is rounded to its column's significant
+digits here, in the worker, so that the row in memory is the row either file gives back
+(the reference pass polishes exactly the final configurations results.csv records).
+"""
 
 from __future__ import annotations
 
@@ -8,14 +14,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ikbench.bench.results import (
-    ENV_COLUMN,
-    ENVIRONMENT,
-    PARAM_PREFIX,
-    environment_id,
-    format_list,
-    format_vector,
-)
+from ikbench.bench import schema
+from ikbench.bench.results import ENV_COLUMN, ENVIRONMENT, PARAM_PREFIX, environment_id, significant
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.metadata import environment
 from ikbench.methods import UnknownMethodError
@@ -42,19 +42,27 @@ def posture_points(problem: Problem, q: np.ndarray) -> tuple[np.ndarray, list[in
     return np.array(points), parents
 
 
+def vector(name: str, values: Any) -> np.ndarray:
+    """``values`` as column ``name`` holds them: floats to its significant digits."""
+    column = schema.column_of(name)
+    return significant(values, column.digits if column else 12)
+
+
 def _traces(job: Job, result: Result) -> dict[str, Any]:
     """Per-iteration level energies and the initial and final postures (mm)."""
     problem, mm = job.problem, job.problem.robot.mm_per_unit
     row: dict[str, Any] = {}
     q_final = np.asarray(result.q, dtype=float)
     if np.all(np.isfinite(q_final)):
-        initial, parents = posture_points(problem, np.asarray(job.solved.q0))
-        row["posture_parents"] = format_list(parents)
-        row["posture_q0_mm"] = format_vector(initial * mm)
-        row["posture_final_mm"] = format_vector(posture_points(problem, q_final)[0] * mm)
+        initial, parents = posture_points(problem, np.asarray(job.problem_for_start.q0))
+        row["posture_parents"] = np.array(parents, dtype=int)
+        row["posture_q0_mm"] = vector("posture_q0_mm", initial * mm)
+        final = posture_points(problem, q_final)[0] * mm
+        row["posture_final_mm"] = vector("posture_final_mm", final)
     if result.level_energy_trace.size:
         for level in range(problem.n_levels):
-            row[f"trace_energy_l{level}"] = format_vector(result.level_energy_trace[:, level], 6)
+            name = f"trace_energy_l{level}"
+            row[name] = vector(name, result.level_energy_trace[:, level])
     return row
 
 
@@ -115,17 +123,17 @@ def build_row(
         "length_unit": problem.robot.length_unit,
         "n_levels": problem.n_levels,
         "n_targets": len(problem.targets),
-        "tags": format_list(problem.tags),
+        "tags": tuple(str(tag) for tag in problem.tags),
         "seed": problem.seed if problem.seed is not None else "",
         "stop_energy_tol": _nan_if_none(rule.energy_tol),
         "stop_position_tol_mm": _nan_if_none(rule.position_tol, mm),
         "stop_orientation_tol_deg": _nan_if_none(rule.orientation_tol_deg),
-        "stop_levels": format_list(rule.levels),
+        "stop_levels": tuple(int(level) for level in rule.levels),
         "max_iter": problem.max_iter,
         "method": variant.name,
         "method_label": variant.label,
         **{PARAM_PREFIX + key: value for key, value in sorted(variant.params.items())},
-        "non_default_params": format_list(variant.non_default),
+        "non_default_params": tuple(str(name) for name in variant.non_default),
         "status": status,
         "method_status": str(result.status),
         "verified": bool(evaluation.converged),
@@ -137,7 +145,7 @@ def build_row(
         **attempt_columns(job, 0, wall_time_s if evaluation.converged else math.nan, [wall_time_s]),
         "limit_violation": evaluation.limit_violation,
         "q_dist_rad": evaluation.q_distance,
-        "negative_gap": False,  # set by the reference pass (bench/run/references.py)
+        "negative_gap": False,  # set by the reference pass (bench/run/reference_pass.py)
     }
     for level in range(problem.n_levels):
         row[f"energy_l{level}"] = float(evaluation.level_energy[level])
@@ -155,7 +163,7 @@ def build_row(
         row[f"energy_ref_source_l{level}"] = "" if reference is None else KNOWN_SOURCE
     for i, target in enumerate(problem.targets):
         row[f"t{i}_frame"] = target.frame
-        row[f"t{i}_target_mm"] = format_vector(np.asarray(target.position) * mm)
+        row[f"t{i}_target_mm"] = vector("t{i}_target_mm", np.asarray(target.position) * mm)
         row[f"t{i}_level"] = target.level
         row[f"t{i}_pos_err_mm"] = float(evaluation.target_position_error[i]) * mm
         row[f"t{i}_rot_err_deg"] = (
@@ -163,8 +171,8 @@ def build_row(
             if target.has_orientation
             else math.nan
         )
-    row["q0_rad"] = format_vector(job.solved.q0)
-    row["q_final_rad"] = format_vector(result.q)
+    row["q0_rad"] = vector("q0_rad", job.problem_for_start.q0)
+    row["q_final_rad"] = vector("q_final_rad", result.q)
     if job.record_traces:
         row |= _traces(job, result)
     return row | environment_columns(job)

@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 
-from ikbench.bench.results import parse_vector
 from ikbench.bench.run.floor import run_floor
 from ikbench.bench.run.job import REPEAT_BELOW_S, Job
 from ikbench.bench.run.rows import attempt_columns, build_row
@@ -37,7 +36,7 @@ class Solve:
         """The Solve of ``job`` whose row was made elsewhere (a worker, a resumed store);
         its result is rebuilt from the row (no trace, no info)."""
         result = Result(
-            q=parse_vector(row.get("q_final_rad")),
+            q=np.asarray(row.get("q_final_rad", np.zeros(0)), dtype=float),
             status=Status(row["method_status"]),
             iterations=int(row["iterations"]),
             message=str(row.get("message") or ""),
@@ -52,7 +51,7 @@ def describe_method(job: Job) -> str:
     return f"method {job.variant.label!r}" + (f" (plugin {origin})" if origin else "")
 
 
-def verdict(result: Result, converged: bool, finite: bool) -> Status:
+def status_of(result: Result, converged: bool, finite: bool) -> Status:
     """The harness status: ``converged`` only when the common evaluator says so."""
     if result.status in (Status.ERROR, Status.TIMEOUT, Status.NOT_APPLICABLE):
         return Status(result.status)
@@ -68,16 +67,16 @@ def verdict(result: Result, converged: bool, finite: bool) -> Status:
 def judge(job: Job, result: Result, wall_time_s: float) -> Solve:
     """The Solve of a checked result: the common evaluator's verdict and the row."""
     result.wall_time_s = wall_time_s
-    evaluation = evaluate(job.solved, result.q)
+    evaluation = evaluate(job.problem_for_start, result.q)
     result.evaluation = evaluation
-    status = verdict(result, evaluation.converged, evaluation.finite)
+    status = status_of(result, evaluation.converged, evaluation.finite)
     return Solve(job, result, build_row(job, result, evaluation, wall_time_s, str(status)))
 
 
 def unfinished(job: Job, status: Status, message: str, wall_time_s: float) -> Solve:
     """The Solve of a job that produced no result (an exception, a malformed result, a
     timeout, a dead worker): status and message as given, judged at q0."""
-    q0 = np.array(job.solved.q0, dtype=float)
+    q0 = np.array(job.problem_for_start.q0, dtype=float)
     return judge(job, Result(q=q0, status=status, iterations=0, message=message), wall_time_s)
 
 
@@ -151,26 +150,26 @@ def _timed_solve(job: Job, check_refusal: bool = True) -> tuple[Any, float]:
         method = job.variant.create()
         prepare = getattr(method, "prepare", None)
         if callable(prepare):  # outside the timer: robot-only work (Method.prepare)
-            prepare(job.solved)
+            prepare(job.problem_for_start)
     except Exception as exc:  # a method that cannot even be built is an error row
         return judge_outcome(job, exc, 0.0), 0.0
     start = time.perf_counter()
     try:
-        outcome = method.solve(job.solved)
+        outcome = method.solve(job.problem_for_start)
     except Exception as exc:
         outcome = exc
     return outcome, time.perf_counter() - start
 
 
-def solve_once(job: Job) -> Solve:
-    """Solve ``job.solved`` with a fresh method instance, timed around ``solve`` alone;
-    exceptions are recorded, never raised. A problem outside the method's capabilities is a
-    ``not_applicable`` row, not a solve."""
+def solve_start(job: Job) -> Solve:
+    """One start of ``job``: solve ``job.problem_for_start`` with a fresh method instance,
+    timed around ``solve`` alone; exceptions are recorded, never raised. A problem outside
+    the method's capabilities is a ``not_applicable`` row, not a solve."""
     outcome, wall = _timed_solve(job)
     if isinstance(outcome, Solve):
         return outcome
     solve = judge_outcome(job, outcome, wall)
-    solve.row["floor_time_per_iter_s"] = run_floor(job.solved)  # after the timer
+    solve.row["floor_time_per_iter_s"] = run_floor(job.problem_for_start)  # after the timer
     return solve
 
 
@@ -204,7 +203,7 @@ def _best(solves: list[Solve]) -> Solve:
 
 def _time_again(job: Job, first: list[Solve]) -> list[float]:
     """Solve times (s) of the job's first starts, run once more for timing: the same
-    method set-up and timer as :func:`solve_once`, not judged again (the row is the first
+    method set-up and timer as :func:`solve_start`, not judged again (the row is the first
     run's). A job the method cannot take takes 0 s again (its refusal depends on the
     problem's structure, not on the start)."""
     if first[0].row["status"] == Status.NOT_APPLICABLE:
@@ -225,7 +224,7 @@ def _starts(job: Job, count: int | None = None) -> list[Solve]:
     limit = count or (MAX_STARTS if unbounded else attempts.restarts + 1)
     while len(solves) < limit:
         start = None if not solves else restart_configuration(job.problem, len(solves))
-        solves.append(solve_once(job if start is None else job.starting_at(start)))
+        solves.append(solve_start(job if start is None else job.starting_at(start)))
         spent += solves[-1].result.wall_time_s
         if count is None and (solves[-1].row["verified"] or _hopeless(solves[-1])):
             break
@@ -234,11 +233,12 @@ def _starts(job: Job, count: int | None = None) -> list[Solve]:
     return solves
 
 
-def solve_one(job: Job) -> Solve:
-    """Solve ``job`` as its :class:`Attempts` say; the row is the verified start's (else
-    the best one's), with the job's totals: ``wall_time_s`` and ``iterations`` over every
-    start, ``restarts``, ``time_to_success_s`` (solve time until the verified start ended),
-    and, for timing repeats, the median over the runs and their spread."""
+def solve_job(job: Job) -> Solve:
+    """The whole job: solve ``job`` as its :class:`Attempts` say (every start, every timing
+    run). The row is the verified start's (else the best one's), with the job's totals:
+    ``wall_time_s`` and ``iterations`` over every start, ``restarts``,
+    ``time_to_success_s`` (solve time until the verified start ended), and, for timing
+    repeats, the median over the runs and their spread."""
     first = _starts(job)
     if not job.attempts.restarting and job.attempts.repeat <= 1:
         return first[0]

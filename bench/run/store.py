@@ -5,7 +5,17 @@ store is JSON Lines (``results.jsonl``): one self-describing object per line, ap
 flushed as each solve finishes, so a Ctrl-C, a killed worker or a killed ``ikbench`` keeps
 every finished row. ``fsync`` runs at most once per ``sync_interval_s`` and on close (an OS
 crash may lose the last second of rows; a killed process loses none). ``results.csv``, the
-user-facing file, is written from the store at the end of a run and on interruption.
+user-facing file, is written from the same rows at the end of a run and on interruption.
+
+A row holds its values as :mod:`ikbench.bench.schema` declares them: vectors (numpy arrays)
+and lists (tuples) are JSON arrays in the file and are typed back on reading
+(:func:`typed_row`; an older store's space-separated text too).
+
+After the reference pass (:mod:`ikbench.bench.run.reference_pass`), the store is rewritten
+once (atomically) with the rows' reference columns and one *reference record* per problem
+(a line ``{"best_known": {...}}``: the best known optima and the digest of the finals they
+were polished from), so that ``results.jsonl`` holds what ``results.csv`` holds, and a
+resume reuses a problem's record instead of polishing its finals again.
 
 A solve is identified by :attr:`ikbench.bench.run.job.Job.key`: suite, problem hash, method,
 parameters and the problem's seed. The suite is part of the key because a run makes one row
@@ -24,10 +34,14 @@ from typing import Any
 
 import numpy as np
 
+from ikbench.bench import schema
+from ikbench.bench.results import parse_vector
 from ikbench.bench.run.job import SolveKey, row_key
 from ikbench.problems.exceptions import IkBenchError
 
 STORE_NAME = "results.jsonl"
+RECORD_KEY = "best_known"  # the one key of a reference record's line
+ProblemKey = tuple[str, str]  # (problem id, content hash)
 
 
 class StoreError(IkBenchError):
@@ -43,24 +57,58 @@ def _plain(value: Any) -> Any:
     return str(value)
 
 
-def read_rows(path: Path) -> list[dict[str, Any]]:
-    """Rows of a store file; a truncated last line (a run killed mid-write) is ignored.
+def _typed(name: str, value: Any) -> Any:
+    """A stored value as a row holds it (:mod:`ikbench.bench.schema`): JSON arrays (and an
+    older store's space-separated text) as numpy arrays or tuples."""
+    dtype = schema.dtype_of(name)
+    if dtype in ("vector", "int_vector"):
+        values = parse_vector(value) if isinstance(value, str) else np.asarray(value, dtype=float)
+        return values.astype(int) if dtype == "int_vector" else values
+    if dtype in ("words", "ints") and isinstance(value, str | list):
+        items = value.split() if isinstance(value, str) else value
+        return tuple(int(v) for v in items) if dtype == "ints" else tuple(map(str, items))
+    return value
+
+
+def typed_row(row: Mapping[str, Any]) -> dict[str, Any]:
+    """A row read from the store, typed as the row builder made it."""
+    return {name: _typed(name, value) for name, value in row.items()}
+
+
+def read_lines(path: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """(rows, reference records) of a store file, as JSON holds them; a truncated last
+    line (a run killed mid-write) is ignored.
 
     Raises:
         StoreError: a line other than the last one is not valid JSON.
     """
     rows: list[dict[str, Any]] = []
+    records: list[dict[str, Any]] = []
     lines = path.read_text().splitlines()
     for number, line in enumerate(lines, start=1):
         if not line.strip():
             continue
         try:
-            rows.append(json.loads(line))
+            item = json.loads(line)
         except json.JSONDecodeError as exc:
             if number == len(lines):
                 break
             raise StoreError(f"{path}:{number}: not a JSON row ({exc})") from None
-    return rows
+        if set(item) == {RECORD_KEY}:
+            records.append(item[RECORD_KEY])
+        else:
+            rows.append(item)
+    return rows, records
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """The rows of a store file as JSON holds them (vectors as lists); see
+    :func:`read_lines`."""
+    return read_lines(path)[0]
+
+
+def _record_key(record: Mapping[str, Any]) -> ProblemKey:
+    return str(record["problem_id"]), str(record["problem_hash"])
 
 
 class ResultStore:
@@ -87,12 +135,16 @@ class ResultStore:
     ):
         self.path = self.check(out_dir, resume=resume)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.rows: list[dict[str, Any]] = read_rows(self.path) if resume else []
+        rows, records = read_lines(self.path) if resume else ([], [])
+        self.rows: list[dict[str, Any]] = [typed_row(row) for row in rows]
+        self.references: dict[ProblemKey, dict[str, Any]] = {
+            _record_key(record): record for record in records
+        }
         if retry_errors:
             self.rows = [row for row in self.rows if row.get("status") != "error"]
-        self._rewrite()  # drops a truncated last line; empties the file for a fresh run
-        self._file = self.path.open("a", encoding="utf-8")
         self._sync_interval = sync_interval_s
+        self._write()  # drops a truncated last line; empties the file for a fresh run
+        self._file = self.path.open("a", encoding="utf-8")
         self._last_sync = time.monotonic()
 
     @staticmethod
@@ -103,9 +155,41 @@ class ResultStore:
             raise StoreError(f"cannot resume: {path} does not exist")
         return path
 
-    def _rewrite(self) -> None:
-        text = "".join(json.dumps(row, default=_plain) + "\n" for row in self.rows)
-        self.path.write_text(text, encoding="utf-8")
+    def _write(self) -> None:
+        """The file from :attr:`rows` and :attr:`references`, replaced atomically (a kill
+        leaves the old file or the new one, never a mix)."""
+        lines = [json.dumps(row, default=_plain) for row in self.rows]
+        lines += [
+            json.dumps({RECORD_KEY: record}, default=_plain) for record in self.references.values()
+        ]
+        temporary = self.path.with_name(f".{self.path.name}.tmp")
+        with temporary.open("w", encoding="utf-8") as file:
+            file.write("".join(line + "\n" for line in lines))
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(temporary, self.path)
+
+    def rewrite(
+        self, rows: Iterable[Mapping[str, Any]], references: Iterable[Mapping[str, Any]]
+    ) -> None:
+        """Replace the stored rows by ``rows`` of the same solves (e.g. with their reference
+        columns), in the stored order, and add or replace the reference records (each with
+        ``problem_id`` and ``problem_hash``).
+
+        Raises:
+            StoreError: a row of ``rows`` is not stored.
+        """
+        updated = {row_key(row): dict(row) for row in rows}
+        stored = [row_key(row) for row in self.rows]
+        missing = set(updated) - set(stored)
+        if missing:
+            raise StoreError(f"{len(missing)} rows to rewrite are not in {self.path}")
+        self.rows = [updated.get(key, row) for key, row in zip(stored, self.rows, strict=True)]
+        self.references.update((_record_key(record), dict(record)) for record in references)
+        self._file.close()
+        self._write()
+        self._file = self.path.open("a", encoding="utf-8")
+        self._last_sync = time.monotonic()
 
     def append(self, row: Mapping[str, Any]) -> None:
         """Append one row and flush it to the OS (fsync at most every sync interval)."""

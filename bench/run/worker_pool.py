@@ -1,7 +1,7 @@
 """Local worker processes with a per-solve time limit and crash isolation.
 
 Each worker is a :mod:`multiprocessing` process that receives one job at a time over a pipe,
-runs :func:`ikbench.bench.run.solve.solve_one` (which times the solve alone) and sends the row back.
+runs :func:`ikbench.bench.run.solve.solve_job` (which times the solve alone) and sends the row back.
 The parent therefore always knows which solve each worker is running, so:
 
 - a worker that dies (segfault in a native solver, ``os._exit``, killed from outside as an
@@ -33,7 +33,7 @@ from typing import Any
 
 from ikbench.bench.processes import Parent, start_child
 from ikbench.bench.run.job import Job
-from ikbench.bench.run.solve import solve_one, unfinished
+from ikbench.bench.run.solve import solve_job, unfinished
 from ikbench.methods import load_plugins, register_method, registered_methods
 from ikbench.methods.framework.warmup import ensure_warm
 from ikbench.problems import Status
@@ -121,7 +121,7 @@ def _worker_main(conn: Connection, setup: WorkerSetup, parent: Parent) -> None:
         if message is None:
             return
         index, job = message
-        conn.send((index, solve_one(job).row))
+        conn.send((index, solve_job(job).row))
 
 
 def _await_ready(conn: Connection) -> None:
