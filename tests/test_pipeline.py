@@ -3,6 +3,7 @@ a finished run."""
 
 from __future__ import annotations
 
+import json
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -17,7 +18,7 @@ from ikbench.bench.results import ENVIRONMENT, TIMING_COLUMNS, read_results, res
 from ikbench.bench.run import executors, reference_pass
 from ikbench.bench.run.pipeline import RunSettings, run_suite
 from ikbench.bench.run.plan import Selection
-from ikbench.bench.run.store import STORE_NAME, read_lines, typed_row
+from ikbench.bench.run.store import STORE_NAME, ResultStore, read_lines, typed_row
 from ikbench.problems import evaluate, paper_problems
 
 METHODS = ["spring_zeta", "multiplier:alpha=0.4", "hqp"]
@@ -107,3 +108,39 @@ def test_resuming_a_finished_run_solves_and_polishes_nothing(tmp_path, monkeypat
     again = read_results(out / "results.csv")
     pd.testing.assert_frame_equal(untimed(again), untimed(first))
     assert again["energy_ref_l1"].notna().all()
+
+
+def test_the_store_gives_back_arrays_and_tuples_and_reads_an_older_stores_text(tmp_path):
+    row = {"suite": "s", "problem_hash": "h", "method": "m", "q_final_rad": np.array([0.5, -1.0])}
+    row |= {"posture_parents": np.array([-1, 0]), "tags": ("a", "b"), "stop_levels": (0, 1)}
+    with ResultStore(tmp_path) as store:
+        store.append(row)
+    older = {**row, "q_final_rad": "0.5 -1", "tags": "a b", "stop_levels": "0 1"}
+    older |= {"posture_parents": "-1 0", "suite": "older"}
+    with (tmp_path / STORE_NAME).open("a") as file:
+        file.write(json.dumps(older) + "\n")
+    for stored in ResultStore(tmp_path, resume=True).rows:
+        assert isinstance(stored["q_final_rad"], np.ndarray)
+        np.testing.assert_array_equal(stored["q_final_rad"], row["q_final_rad"])
+        assert stored["posture_parents"].dtype.kind == "i"
+        np.testing.assert_array_equal(stored["posture_parents"], [-1, 0])
+        assert (stored["tags"], stored["stop_levels"]) == (("a", "b"), (0, 1))
+
+
+def test_a_rewrite_replaces_rows_keeps_their_order_and_adds_records(tmp_path):
+    rows = [{"suite": "s", "problem_hash": h, "method": "m", "energy_ref_l0": None} for h in "ab"]
+    with ResultStore(tmp_path) as store:
+        for row in rows:
+            store.append(row)
+        store.rewrite(
+            [{**rows[1], "energy_ref_l0": 2.0}], [{"problem_id": "p", "problem_hash": "b"}]
+        )
+        store.append({**rows[0], "problem_hash": "c"})
+    kept, records = read_lines(tmp_path / STORE_NAME)
+    assert [(r["problem_hash"], r["energy_ref_l0"]) for r in kept] == [
+        ("a", None),
+        ("b", 2.0),
+        ("c", None),
+    ]
+    assert records == [{"problem_id": "p", "problem_hash": "b"}]
+    assert ResultStore(tmp_path, resume=True).references == {("p", "b"): records[0]}

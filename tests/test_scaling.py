@@ -1,4 +1,4 @@
-"""Executors, resumable runs, time limits and crash isolation (issue 7)."""
+"""Executors, resumable runs, time limits and crash isolation."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import functools
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -202,12 +203,21 @@ def test_an_interrupted_run_resumes_without_duplicates_or_gaps(
     rows = read_rows(out / STORE_NAME)
     keys = [row_key(r) for r in rows]
     assert len(keys) == len(set(keys)) == len(jobs)
-    assert rows[: len(saved)] == saved  # finished rows kept as they were, not redone
+    # finished rows kept as they were, not redone (the reference pass then adds its columns)
+    assert _solved(rows[: len(saved)]) == _solved(saved)
     frame = pd.read_csv(out / "results.csv")
     reference = pd.read_csv(_serial_csv(specs, tmp_path / "reference"))
     pd.testing.assert_frame_equal(untimed(frame), untimed(reference))
     meta = json.loads((out / "run.json").read_text())
     assert meta["resumed_solves"] == len(saved)
+
+
+REFERENCE_COLUMN = re.compile(r"energy_(ref|gap|ref_source)_l\d+|negative_gap")
+
+
+def _solved(rows: list[dict]) -> list[dict]:
+    """The rows without the columns the reference pass fills."""
+    return [{k: v for k, v in row.items() if not REFERENCE_COLUMN.fullmatch(k)} for row in rows]
 
 
 def _serial_csv(specs: list[str], out: Path, *selection: str) -> Path:
