@@ -4,7 +4,7 @@ it is never confused with the ``mink`` package it uses).
 Each iteration of :func:`ikbench.methods.iterate` (whose Pinocchio pass makes the common
 stopping decision) updates a ``mink.Configuration`` at the same q_k and returns
 ``mink.solve_ik(configuration, tasks, dt=1, ...)`` as the step. The MuJoCo model is built
-from the robot's Pinocchio model (:mod:`ikbench.methods.framework.mujoco_model`, cached per robot).
+from the robot's Pinocchio model (:mod:`ikbench.methods.adapters.mujoco_model`, cached per robot).
 
 Tasks: one ``mink.FrameTask`` per target, on the site of the target's frame. mink's QP is::
 
@@ -48,11 +48,17 @@ from typing import Any
 import mink
 import numpy as np
 
+from ikbench.methods.adapters.mujoco_model import mujoco_robot
 from ikbench.methods.framework.capabilities import Capabilities
 from ikbench.methods.framework.driver import iterate
-from ikbench.methods.framework.mujoco_model import mujoco_robot
-from ikbench.methods.framework.protocol import Method, MethodParameterError
-from ikbench.methods.framework.weighted_levels import (
+from ikbench.methods.framework.interface import (
+    EVERY_SUITE,
+    FigureStyle,
+    Method,
+    MethodInfo,
+    MethodParameterError,
+)
+from ikbench.methods.numerics.weighted_levels import (
     qp_distributions,
     qp_parameters,
     split_tasks,
@@ -74,7 +80,7 @@ def frame_tasks(problem: Problem, ratio: float, lm_damping: float) -> list[mink.
             orientation_cost=np.sqrt(weight * target.km) if target.has_orientation else 0.0,
             lm_damping=lm_damping,
         )
-        if target.has_orientation:
+        if target.rotation is not None:
             rotation = mink.SO3.from_matrix(target.rotation)
             task.set_target(mink.SE3.from_rotation_and_translation(rotation, target.position))
         tasks.append(task)
@@ -93,6 +99,12 @@ class MinkQp(Method):
 
     name = "mink"
     description = "mink QP differential IK on a MuJoCo copy of the robot"
+    info = MethodInfo(
+        role="baseline",
+        rank=50,
+        suites=(EVERY_SUITE,),
+        style=FigureStyle("#E69F00", "D", "-."),
+    )
     capabilities = Capabilities(priorities="weighted", joint_limits="constraint")
     parameters = qp_parameters("mink", MINK_SOLVERS, "global")
     distributions = ("mink", "mujoco")

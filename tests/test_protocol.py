@@ -21,7 +21,7 @@ from ikbench.bench.run.rows import tolerance_checks
 from ikbench.bench.run.solve import MAX_STARTS, restart_configuration, solve_job
 from ikbench.methods import parse_method_spec
 from ikbench.problems import ROBOTS, Status, build_suite, evaluate, get_family
-from ikbench.problems.generation import mid_configuration
+from ikbench.problems.sampling import mid_configuration
 from ikbench.problems.stopping import TRACIK_AXIS_TOL, StoppingRule
 from ikbench.problems.suites import SIZES
 
@@ -243,7 +243,7 @@ def test_pose_run_with_a_budget_reports_rates_against_the_budget(tmp_path):
 def test_tangent_map_and_step_match_mujoco_on_the_floating_base():
     import mujoco
 
-    from ikbench.methods.framework.mujoco_model import mujoco_robot
+    from ikbench.methods.adapters.mujoco_model import mujoco_robot
 
     robot = build_suite("whole-body", 1, 0)[0].robot
     mj = mujoco_robot(robot)

@@ -46,7 +46,7 @@ from ikbench.bench.run.reference_pass import ReferencePass
 from ikbench.bench.run.store import ResultStore
 from ikbench.problems import DEFAULT_SUITES
 from ikbench.problems.exceptions import IkBenchError
-from ikbench.problems.reference import cache_dir
+from ikbench.problems.reference_cache import cache_dir
 from ikbench.problems.suites import DEFAULT_SIZE
 
 
