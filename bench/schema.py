@@ -32,6 +32,7 @@ import sys
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 DTYPES = (
     "text",
@@ -83,8 +84,16 @@ class Column:
         return re.compile(text)
 
 
-def _group(title: str, *columns: tuple) -> list[Column]:
-    return [Column(*fields[:4], title, *fields[4:]) for fields in columns]
+_OPTIONAL_FIELDS = ("timing", "digits", "csv")
+
+
+def _group(title: str, *columns: tuple[Any, ...]) -> list[Column]:
+    """The columns of one group: (name, dtype, unit, description[, timing, digits, csv])."""
+    made = []
+    for name, dtype, unit, description, *rest in columns:
+        options = dict(zip(_OPTIONAL_FIELDS, rest, strict=False))
+        made.append(Column(name, dtype, unit, description, title, **options))
+    return made
 
 
 _LEVEL = "level L"

@@ -154,6 +154,7 @@ def _timed_solve(job: Job, check_refusal: bool = True) -> tuple[Any, float]:
     except Exception as exc:  # a method that cannot even be built is an error row
         return judge_outcome(job, exc, 0.0), 0.0
     start = time.perf_counter()
+    outcome: Any
     try:
         outcome = method.solve(job.problem_for_start)
     except Exception as exc:
@@ -197,8 +198,15 @@ def _best(solves: list[Solve]) -> Solve:
     for solve in solves:
         if solve.row["verified"]:
             return solve
-    finite = [s for s in solves if np.all(np.isfinite(s.result.evaluation.level_energy))]
-    return min(finite, key=lambda s: tuple(s.result.evaluation.level_energy), default=solves[-1])
+    finite = [s for s in solves if np.all(np.isfinite(_level_energy(s)))]
+    return min(finite, key=lambda s: tuple(_level_energy(s)), default=solves[-1])
+
+
+def _level_energy(solve: Solve) -> np.ndarray:
+    """The level energies of a solve judged here (:func:`judge` sets its evaluation)."""
+    evaluation = solve.result.evaluation
+    assert evaluation is not None, "a solve judged in this process has an evaluation"
+    return np.asarray(evaluation.level_energy)
 
 
 def _time_again(job: Job, first: list[Solve]) -> list[float]:
@@ -219,7 +227,8 @@ def _time_again(job: Job, first: list[Solve]) -> list[float]:
 def _starts(job: Job, count: int | None = None) -> list[Solve]:
     """Solves of the job from q0 and then from restarts, until one is verified, the budget
     is spent, the restarts are used up, or ``count`` starts are made."""
-    attempts, solves, spent = job.attempts, [], 0.0
+    attempts, spent = job.attempts, 0.0
+    solves: list[Solve] = []
     unbounded = attempts.budget_s is not None and not attempts.restarts
     limit = count or (MAX_STARTS if unbounded else attempts.restarts + 1)
     while len(solves) < limit:

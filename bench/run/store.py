@@ -222,5 +222,5 @@ def ordered_rows(
 ) -> list[dict[str, Any]]:
     """Rows sorted into job order (serial order); rows of other jobs follow, as stored."""
     position = {key: i for i, key in reversed(list(enumerate(keys_in_order)))}
-    rows = [dict(r) for r in rows]
-    return sorted(rows, key=lambda r: position.get(row_key(r), math.inf))
+    copies = [dict(r) for r in rows]
+    return sorted(copies, key=lambda r: position.get(row_key(r), math.inf))
