@@ -39,6 +39,7 @@ def paper_api_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[pd.DataFram
     return run_suite(chosen, RunSettings(out_dir=out, report=False)), out
 
 
+@pytest.mark.slow
 def test_the_paper_suite_runs_through_the_python_api(paper_api_run, tmp_path):
     frame, out = paper_api_run
     problems = {p.id: p for p in paper_problems()}
@@ -56,8 +57,9 @@ def test_the_paper_suite_runs_through_the_python_api(paper_api_run, tmp_path):
     pd.testing.assert_frame_equal(untimed(frame), untimed(read_results(tmp_path / "results.csv")))
 
 
-def test_results_jsonl_holds_the_columns_and_values_of_results_csv(paper_api_run):
-    _, out = paper_api_run
+@pytest.mark.slow
+def test_results_jsonl_holds_the_columns_and_values_of_results_csv(paper_run):
+    out = paper_run
     rows, records = read_lines(out / STORE_NAME)
     from_csv = read_results(out / "results.csv")  # traces.csv.gz joined back
     columns = set().union(*(row.keys() for row in rows)) - {ENVIRONMENT}
@@ -68,8 +70,9 @@ def test_results_jsonl_holds_the_columns_and_values_of_results_csv(paper_api_run
     assert {record["problem_id"] for record in records} == {p.id for p in paper_problems()}
 
 
-def test_every_column_of_a_paper_run_is_declared(paper_api_run):
-    _, out = paper_api_run
+@pytest.mark.slow
+def test_every_column_of_a_paper_run_is_declared(paper_run):
+    out = paper_run
     rows, _ = read_lines(out / STORE_NAME)
     names = set().union(*(row.keys() for row in rows)) | set(read_results(out / "results.csv"))
     assert names >= TRACES and "posture_final_mm" in names
@@ -89,6 +92,7 @@ def _counting(monkeypatch, module: object, name: str) -> list[int]:
     return calls
 
 
+@pytest.mark.slow
 def test_resuming_a_finished_run_solves_and_polishes_nothing(tmp_path, monkeypatch, capsys):
     solves = _counting(monkeypatch, executors, "solve_job")
     polishes = _counting(monkeypatch, reference_pass, "best_known")

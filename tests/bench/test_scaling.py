@@ -17,6 +17,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import scaling_methods
+from _paths import REPO, TESTS_DIR
 
 from ikbench.bench.cli import main
 from ikbench.bench.measure.overhead import format_overhead_table, measure_overhead
@@ -41,8 +42,6 @@ from ikbench.methods import parse_method_spec
 from ikbench.problems import Status, build_suite, dump_problems, paper_problems
 
 TIMING = list(TIMING_COLUMNS)
-TESTS_DIR = Path(__file__).parent
-REPO = TESTS_DIR.parent
 
 scaling_methods.register()
 
@@ -73,6 +72,8 @@ def serial_frame(sample_jobs: list[Job]) -> pd.DataFrame:
     return results_frame(s.row for s in run_jobs(sample_jobs, quiet=True))
 
 
+@pytest.mark.slow
+@pytest.mark.distributed
 def test_workers_and_dask_give_the_serial_rows(
     sample_jobs: list[Job], serial_frame: pd.DataFrame, dask_address: str
 ) -> None:
@@ -84,6 +85,7 @@ def test_workers_and_dask_give_the_serial_rows(
         assert len(executor.harness_time_s) == len(sample_jobs)
 
 
+@pytest.mark.slow
 def test_a_solve_over_the_time_limit_becomes_a_timeout_row(serial_frame: pd.DataFrame) -> None:
     jobs = paper_jobs("spring_zeta", "test_hang")[:4]  # test1: sz, hang; test2: sz, hang
     executor = make_executor(time_limit_s=0.5)
@@ -96,6 +98,7 @@ def test_a_solve_over_the_time_limit_becomes_a_timeout_row(serial_frame: pd.Data
     pd.testing.assert_frame_equal(untimed(frame.iloc[0::2]), untimed(reference))
 
 
+@pytest.mark.slow
 def test_a_crashing_worker_becomes_an_error_row_and_the_run_goes_on(
     serial_frame: pd.DataFrame,
 ) -> None:
@@ -109,6 +112,8 @@ def test_a_crashing_worker_becomes_an_error_row_and_the_run_goes_on(
     pd.testing.assert_frame_equal(untimed(by_method["spring_zeta"]), untimed(reference))
 
 
+@pytest.mark.slow
+@pytest.mark.distributed
 def test_a_dask_worker_crash_becomes_an_error_row(dask_address: str) -> None:
     jobs = paper_jobs("test_segfault", "spring_zeta")[:4]
     frame = results_frame(
@@ -179,6 +184,7 @@ def _gated_specs(tmp_path: Path, tickets: int) -> tuple[list[str], Path]:
 PAPER_JOBS, TICKETS, ROWS_AT_GATE = 10, 2, 5
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("sig", "first", "second"),
     [(signal.SIGINT, ["--workers", "2"], []), (signal.SIGKILL, [], ["--workers", "2"])],
@@ -233,6 +239,7 @@ def _store_keys(out: Path) -> list:
     return [row_key(row) for row in read_rows(out / STORE_NAME)]
 
 
+@pytest.mark.slow
 def test_a_killed_run_resumes_its_own_selection_from_the_directory_alone(
     tmp_path: Path,
 ) -> None:
@@ -364,6 +371,7 @@ def test_bad_executor_options_are_refused(options: dict, message: str) -> None:
         make_executor(**options)
 
 
+@pytest.mark.slow
 def test_cli_reports_bad_options_and_records_the_executor(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -404,6 +412,8 @@ def test_dask_chunks_cover_every_job_once_and_keep_the_workers_busy(n_jobs, work
         assert len(sizes) >= workers * TASKS_PER_WORKER
 
 
+@pytest.mark.slow
+@pytest.mark.distributed
 def test_dask_rows_sent_in_chunks_are_the_serial_rows(
     sample_jobs: list[Job], serial_frame: pd.DataFrame, dask_address: str, monkeypatch
 ) -> None:

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from _paths import REPO
 
 from ikbench.bench import schema
 from ikbench.bench.results import ordered_columns, read_results, results_frame, write_results
@@ -54,7 +54,7 @@ def test_an_empty_file_reads_as_an_empty_frame(tmp_path):
     assert read_results(tmp_path / "results.csv").empty
 
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "reports.md"
+DOC = REPO / "docs" / "reports.md"
 
 
 def _documented_columns(text: str) -> list[str]:

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from _paths import REPO
 from _plugin_sources import sandbox_registry
 
 from ikbench.bench.measure.benchmarks import paper_tests
@@ -28,7 +29,7 @@ from ikbench.methods.framework.registry import method_origin, parse_method_spec
 
 __all__ = ("sandbox_registry",)
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO
 EXAMPLE = ROOT / "examples" / "ikbench-jacobian-transpose"
 MODULE_FILE = EXAMPLE / "src" / "ikbench_jacobian_transpose" / "jacobian_transpose.py"
 ENTRY_POINT = "entry point 'jacobian_transpose = ikbench_jacobian_transpose:JacobianTranspose'"
@@ -64,6 +65,7 @@ def _ikbench(target: Path, *args: str) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow
 def test_installed_example_is_discovered_listed_and_run(installed_target, tmp_path) -> None:
     entry_points = list(installed_target.glob("*.dist-info/entry_points.txt"))
     assert len(entry_points) == 1 and "[ikbench.methods]" in entry_points[0].read_text()
@@ -103,6 +105,7 @@ def _installed_here() -> bool:
     return True
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(_installed_here(), reason="the example is installed in this environment")
 def test_without_the_install_the_entry_point_is_absent(tmp_path) -> None:
     listed = _ikbench(tmp_path, "list")  # an empty PYTHONPATH entry: the plain environment
