@@ -119,9 +119,10 @@ def test_a_dask_worker_crash_becomes_an_error_row(dask_address: str) -> None:
     frame = results_frame(
         s.row for s in run_jobs(jobs, quiet=True, executor=DaskExecutor(dask_address))
     )
-    assert list(frame["status"][0::2]) == [Status.ERROR] * 2
+    outcomes = list(zip(frame["status"], frame["message"], strict=True))
+    assert list(frame["status"][0::2]) == [Status.ERROR] * 2, outcomes
     assert frame["message"][0].startswith("Dask worker died during the solve, also when run alone")
-    assert (frame["status"][1::2] == Status.CONVERGED).all()
+    assert (frame["status"][1::2] == Status.CONVERGED).all(), outcomes
 
 
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS_DIR), str(REPO)])}
