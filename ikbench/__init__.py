@@ -22,6 +22,7 @@ from ikbench.methods import (
     parse_method_spec,
 )
 from ikbench.methods.framework.driver import PluginDeprecationWarning
+from ikbench.methods.framework.solver_api import Solver, prepare
 from ikbench.problems import (
     Problem,
     Result,
@@ -53,6 +54,7 @@ __all__ = (
     "Problem",
     "Result",
     "Robot",
+    "Solver",
     "Status",
     "StoppingRule",
     "Target",
@@ -63,5 +65,6 @@ __all__ = (
     "iterate",
     "load_problems",
     "parse_method_spec",
+    "prepare",
     "spring_rules",
 )

@@ -66,15 +66,13 @@ from __future__ import annotations
 import numpy as np
 
 from ikbench.methods.framework.capabilities import Capabilities
-from ikbench.methods.framework.compiled import CompiledMethod
+from ikbench.methods.framework.compiled import CompiledMethod, CompiledSolver, Segments
 from ikbench.methods.framework.driver import (
     CONTINUE,
     DQ,
     N_LOOP_SLOTS,
     begin_iteration,
     end_iteration,
-    iterate_compiled,
-    method_buffers,
 )
 from ikbench.methods.framework.interface import EVERY_SUITE, FigureStyle, MethodInfo, Parameter
 from ikbench.methods.numerics.damped_step import cholesky_solve
@@ -89,7 +87,7 @@ from ikbench.methods.numerics.small_linalg import (
     subtract_row_space_qr,
     svd_work_size,
 )
-from ikbench.problems import Problem, Result, TaskStack
+from ikbench.problems import Problem, TaskStack
 from ikbench.problems.compiled import fseg, inline, iseg, jit
 from ikbench.problems.kinematics import DIMS, LEVEL_ENERGY, E, J
 
@@ -281,12 +279,18 @@ def _cap_step(delta_q, gain, max_step):
             delta_q[j] *= max_step / largest
 
 
+def damping_scale(params: dict, damping: float) -> tuple[float, float]:
+    """``lambda_max^2 = damping_factor * delta`` (energy unit per rad^2) and
+    ``eps = threshold * lambda_max`` for the problem's delta ``damping`` (Eq. 38)."""
+    lambda_max_sq = float(params["damping_factor"]) * damping
+    return lambda_max_sq, float(params["threshold"]) * np.sqrt(lambda_max_sq)
+
+
 def dls_segments(problem: Problem, stack: TaskStack, params: dict) -> list:
     """The method's segments: parameters, each level's weighted rows (spring > 0) and their
     sqrt(K), the projector and the work space."""
     values = {k: float(params[k]) for k in NUMERIC_PARAMETERS}
-    lambda_max_sq = values["damping_factor"] * problem.damping
-    eps = values["threshold"] * np.sqrt(lambda_max_sq)
+    lambda_max_sq, eps = damping_scale(params, problem.damping)
     weighted = stack.spring > 0.0
     rows = [np.flatnonzero((stack.row_level == lv) & weighted) for lv in range(problem.n_levels)]
     m, n = stack.n_rows, problem.robot.nv
@@ -347,9 +351,31 @@ class DlsNullspace(CompiledMethod):
         "max_step": Parameter(0.0, "cap on the largest joint step, rad; 0 = no cap", minimum=0.0),
     }
 
-    def solve(self, problem: Problem) -> Result:
-        stack = TaskStack(problem)
-        segments = dls_segments(problem, stack, self.params)
-        buffers = method_buffers(problem, segments)
-        info = {"damping": float(buffers.view(PARAMS)[0])}
-        return iterate_compiled(problem, stack, dls_iteration, buffers, info)
+    kernel = staticmethod(dls_iteration)
+
+    def method_segments(self, problem: Problem, stack: TaskStack, traces: bool) -> Segments:
+        return dls_segments(problem, stack, self.params)
+
+    def _layout(self, solver: CompiledSolver) -> tuple:
+        """(buffers, which rows they weight, LEVEL_ROWS, SQRT_SPRING) of the solver's
+        buffers, read once per build."""
+        if solver.layout is None or solver.layout[0] is not solver.buffers:
+            rows = solver.buffers.view(LEVEL_ROWS)
+            weighted = np.zeros(solver.stack.n_rows, dtype=bool)
+            weighted[rows] = True
+            sqrt_spring = solver.buffers.view(SQRT_SPRING)
+            solver.layout = (solver.buffers, weighted.tolist(), rows, sqrt_spring)
+        return solver.layout
+
+    def layout_fits(self, solver: CompiledSolver) -> bool:
+        """The weighted rows of each level are those with a positive spring: the layout
+        (LEVEL_PTR, LEVEL_ROWS) holds while the query's zero springs are the prepared ones."""
+        return (solver.stack.spring > 0.0).tolist() == self._layout(solver)[1]
+
+    def write_query(self, solver: CompiledSolver, damping: float) -> dict:
+        """lambda_max^2 and eps of the query's delta, and sqrt(K) of the weighted rows."""
+        params = solver.buffers.view(PARAMS)
+        params[0], params[1] = damping_scale(self.params, damping)
+        _, _, rows, sqrt_spring = self._layout(solver)
+        np.sqrt(solver.stack.spring[rows], out=sqrt_spring)
+        return {"damping": float(params[0])}

@@ -23,14 +23,12 @@ from __future__ import annotations
 import numpy as np
 
 from ikbench.methods.framework.capabilities import Capabilities
-from ikbench.methods.framework.compiled import CompiledMethod
+from ikbench.methods.framework.compiled import CompiledMethod, CompiledSolver, Segments
 from ikbench.methods.framework.driver import (
     CONTINUE,
     NOT_POSITIVE_DEFINITE,
     begin_iteration,
     end_iteration,
-    iterate_compiled,
-    method_buffers,
 )
 from ikbench.methods.framework.interface import EVERY_SUITE, FigureStyle, MethodInfo, Parameter
 from ikbench.methods.numerics.damped_step import (
@@ -39,8 +37,9 @@ from ikbench.methods.numerics.damped_step import (
     damped_segments,
     packed_damped_step,
     resolve_delta,
+    write_delta,
 )
-from ikbench.problems import Problem, Result, TaskStack
+from ikbench.problems import Problem, TaskStack
 from ikbench.problems.compiled import exp3, fseg, iseg, jit, log3, matmul3, matmul3_transposed
 from ikbench.problems.kinematics import DESIRED, FRAME_ROTATION, SPRING, E
 
@@ -138,10 +137,12 @@ class Multiplier(CompiledMethod):
         "delta": DELTA_PARAMETER,
     }
 
-    def solve(self, problem: Problem) -> Result:
-        stack = TaskStack(problem)
+    kernel = staticmethod(multiplier_iteration)
+
+    def method_segments(self, problem: Problem, stack: TaskStack, traces: bool) -> Segments:
         delta = resolve_delta(self.params["delta"], problem)
-        segments = damped_segments(problem.robot.nv, delta)
-        own = multiplier_segments(problem, stack, float(self.params["alpha"]))
-        buffers = method_buffers(problem, [*segments, *own])
-        return iterate_compiled(problem, stack, multiplier_iteration, buffers, {"delta": delta})
+        damped = damped_segments(problem.robot.nv, delta)
+        return [*damped, *multiplier_segments(problem, stack, float(self.params["alpha"]))]
+
+    def write_query(self, solver: CompiledSolver, damping: float) -> dict:
+        return {"delta": write_delta(solver.buffers, self.params["delta"], damping)}

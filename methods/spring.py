@@ -11,14 +11,12 @@ the total energy (QP1). The iteration after Pinocchio's pass is one compiled cal
 from __future__ import annotations
 
 from ikbench.methods.framework.capabilities import Capabilities
-from ikbench.methods.framework.compiled import CompiledMethod
+from ikbench.methods.framework.compiled import CompiledMethod, CompiledSolver, Segments
 from ikbench.methods.framework.driver import (
     CONTINUE,
     NOT_POSITIVE_DEFINITE,
     begin_iteration,
     end_iteration,
-    iterate_compiled,
-    method_buffers,
 )
 from ikbench.methods.framework.interface import FigureStyle, MethodInfo
 from ikbench.methods.numerics.damped_step import (
@@ -26,8 +24,9 @@ from ikbench.methods.numerics.damped_step import (
     damped_segments,
     packed_damped_step,
     resolve_delta,
+    write_delta,
 )
-from ikbench.problems import Problem, Result, TaskStack
+from ikbench.problems import Problem, TaskStack
 from ikbench.problems.compiled import fseg, jit
 from ikbench.problems.kinematics import LEVEL_ENERGY, SPRING, E
 
@@ -65,8 +64,10 @@ class Spring(CompiledMethod):
         "delta": DELTA_PARAMETER,
     }
 
-    def solve(self, problem: Problem) -> Result:
-        stack = TaskStack(problem)
-        delta = resolve_delta(self.params["delta"], problem)
-        buffers = method_buffers(problem, damped_segments(problem.robot.nv, delta))
-        return iterate_compiled(problem, stack, spring_iteration, buffers, {"delta": delta})
+    kernel = staticmethod(spring_iteration)
+
+    def method_segments(self, problem: Problem, stack: TaskStack, traces: bool) -> Segments:
+        return damped_segments(problem.robot.nv, resolve_delta(self.params["delta"], problem))
+
+    def write_query(self, solver: CompiledSolver, damping: float) -> dict:
+        return {"delta": write_delta(solver.buffers, self.params["delta"], damping)}

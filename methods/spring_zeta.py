@@ -32,15 +32,13 @@ import math
 import numpy as np
 
 from ikbench.methods.framework.capabilities import Capabilities
-from ikbench.methods.framework.compiled import CompiledMethod
+from ikbench.methods.framework.compiled import CompiledMethod, CompiledSolver, Segments
 from ikbench.methods.framework.driver import (
     CONTINUE,
     LOOP,
     NOT_POSITIVE_DEFINITE,
     begin_iteration,
     end_iteration,
-    iterate_compiled,
-    method_buffers,
 )
 from ikbench.methods.framework.interface import EVERY_SUITE, FigureStyle, MethodInfo, Parameter
 from ikbench.methods.numerics.damped_step import (
@@ -49,6 +47,7 @@ from ikbench.methods.numerics.damped_step import (
     damped_segments,
     packed_damped_step,
     resolve_delta,
+    write_delta,
 )
 from ikbench.problems import Problem, Result, TaskStack
 from ikbench.problems.compiled import fseg, inline, iseg, jit
@@ -128,7 +127,8 @@ def zeta_iteration(sf, si, mf, mi):
     state, scales = fseg(mf, mi, STATE), fseg(mf, mi, SCALES)
     scaled = fseg(mf, mi, SCALED_SPRING)
     zeta = state[0]
-    fseg(mf, mi, ZETA_TRACE)[iseg(mi, LOOP)[0]] = zeta  # zeta_k of step k
+    loop = iseg(mi, LOOP)
+    fseg(mf, mi, ZETA_TRACE)[loop[0] * loop[4]] = zeta  # zeta_k of step k (0 if not kept)
     level_energy = fseg(sf, si, LEVEL_ENERGY)
     energy = 0.0
     for level in range(scales.size):
@@ -144,9 +144,12 @@ def zeta_iteration(sf, si, mf, mi):
     return end_iteration(sf, si, mf, mi)
 
 
-def zeta_segments(problem: Problem, stack: TaskStack, params: dict) -> list[tuple[int, np.ndarray]]:
+def zeta_segments(
+    problem: Problem, stack: TaskStack, params: dict, traces: bool = True
+) -> list[tuple[int, np.ndarray]]:
     """The method's segments: the schedule state, the level scales at zeta_0, the springs
-    scaled by them, room for the zeta of every step, and the scaling code."""
+    scaled by them, room for the zeta of every step (of one, overwritten, without
+    ``traces``), and the scaling code."""
     zeta0, scaling = float(params["zeta0"]), params["level_scaling"]
     zeta = initial_zeta(zeta0, problem.n_levels, scaling)
     scales = level_scales(zeta, problem.n_levels, scaling, np.ones(problem.n_levels), zeta0)
@@ -155,7 +158,7 @@ def zeta_segments(problem: Problem, stack: TaskStack, params: dict) -> list[tupl
         (STATE, np.array(state)),
         (SCALES, scales),
         (SCALED_SPRING, stack.spring * scales[stack.row_level]),
-        (ZETA_TRACE, np.zeros(problem.max_iter + 1)),
+        (ZETA_TRACE, np.zeros(problem.max_iter + 1 if traces else 1)),
         (SCALING, np.array([SCALINGS.index(scaling)], dtype=np.int64)),
     ]
 
@@ -199,12 +202,27 @@ class SpringZeta(CompiledMethod):
         ),
     }
 
-    def solve(self, problem: Problem) -> Result:
-        stack = TaskStack(problem)
+    kernel = staticmethod(zeta_iteration)
+
+    def method_segments(self, problem: Problem, stack: TaskStack, traces: bool) -> Segments:
         delta = resolve_delta(self.params["delta"], problem)
-        segments = damped_segments(problem.robot.nv, delta)
-        buffers = method_buffers(problem, [*segments, *zeta_segments(problem, stack, self.params)])
-        result = iterate_compiled(problem, stack, zeta_iteration, buffers, {"delta": delta})
+        damped = damped_segments(problem.robot.nv, delta)
+        own = zeta_segments(problem, stack, self.params, traces)
+        return [*damped, *own]
+
+    def write_query(self, solver: CompiledSolver, damping: float) -> dict:
+        """delta, and the springs of the query scaled by the level scales at zeta_0 (Eq. 33);
+        the scales are the prepared ones (they depend on the structure only)."""
+        buffers, stack = solver.buffers, solver.stack
+        if solver.layout is None or solver.layout[0] is not buffers:
+            scales = buffers.view(SCALES)
+            solver.layout = (buffers, scales[stack.row_level], buffers.view(SCALED_SPRING))
+        _, row_scales, scaled = solver.layout
+        np.multiply(stack.spring, row_scales, out=scaled)
+        return {"delta": write_delta(buffers, self.params["delta"], damping)}
+
+    def finish(self, solver: CompiledSolver, result: Result) -> None:
+        buffers = solver.buffers
         result.info["final_zeta"] = float(buffers.view(STATE)[0])
-        result.info["zeta_trace"] = buffers.view(ZETA_TRACE)[: result.iterations].copy()
-        return result
+        if solver.traces:
+            result.info["zeta_trace"] = buffers.view(ZETA_TRACE)[: result.iterations].copy()

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -88,6 +89,64 @@ class TaskStack:
         self.row_level = self.packed.view(ROW_LEVEL)
         self.frame_rotations = self.packed.view(FRAME_ROTATION)
         self._energy = self.packed.view(LEVEL_ENERGY)
+        self._query_views()
+
+    def _query_views(self) -> None:
+        """Per-target views of the query's segments (desired pose, springs), made once so
+        that writing a query creates no array."""
+        desired, spring = self.packed.view(DESIRED), self.spring
+        self._desired_rotation = [desired[i, :9].reshape(3, 3) for i in range(len(self.targets))]
+        self._desired_position = [desired[i, 9:] for i in range(len(self.targets))]
+        rows = zip(self.row_start, (t.n_rows for t in self.targets), strict=True)
+        self._spring_rows = [(spring[r : r + 3], spring[r + 3 : r + n]) for r, n in rows]
+        self._tolerance = self.packed.view(TOLERANCE)
+
+    def set_query(self, problem: Problem) -> None:
+        """Make the stack that of ``problem``, a problem of the same structure (same robot,
+        target frames, levels and orientation flags, same kind of stopping rule): its desired
+        poses, springs and tolerance values. No array is created."""
+        self.targets, self.stopping = problem.targets, problem.stopping
+        for i, t in enumerate(problem.targets):
+            self._desired_position[i][:] = t.position
+            forces, torques = self._spring_rows[i]
+            forces[:] = t.kf
+            if t.rotation is not None:
+                self._desired_rotation[i][:] = t.rotation
+                torques[:] = t.km
+        rule = problem.stopping
+        self.set_tolerances(rule.energy_tol, rule.position_tol, rule.orientation_tol_rad)
+
+    def set_targets(
+        self,
+        positions: Sequence[np.ndarray],
+        rotations: Sequence[np.ndarray | None],
+        kf: Sequence[float],
+        km: Sequence[float],
+    ) -> None:
+        """Write desired poses and springs, one entry per target in order (positions in the
+        length unit, rotations 3 x 3 or None for a position-only target, K_f per squared
+        length unit, K_m per squared rad); the caller checks shapes."""
+        for i, position in enumerate(positions):
+            self._desired_position[i][:] = position
+            forces, torques = self._spring_rows[i]
+            forces[:] = kf[i]
+            rotation = rotations[i]
+            if rotation is not None:
+                self._desired_rotation[i][:] = rotation
+                torques[:] = km[i]
+
+    def set_tolerances(
+        self,
+        energy_tol: float | None,
+        position_tol: float | None,
+        orientation_tol_rad: float | None,
+    ) -> None:
+        """The stopping rule's tolerance values (energy unit, length unit, rad; None = unset).
+        Which ones are set is part of the structure: keep the same ones set."""
+        tolerance = self._tolerance
+        tolerance[0] = math.nan if energy_tol is None else energy_tol
+        tolerance[1] = math.nan if position_tol is None else position_tol
+        tolerance[2] = math.nan if orientation_tol_rad is None else orientation_tol_rad
 
     def update(self, q: np.ndarray) -> None:
         """Recompute e and J at ``q`` (forward kinematics + joint Jacobians, once)."""

@@ -45,7 +45,8 @@ STATUS = {CONVERGED: Status.CONVERGED, MAX_ITER: Status.MAX_ITER, DIVERGED: Stat
 # Slots of the driver's part of a method's packed buffers; a method's own slots follow.
 Q, DQ, TRACE, LOWER, UPPER, LOOP, Q_INDEX, V_INDEX, WRAP, CLAMPED = range(10)
 N_LOOP_SLOTS = 10
-# LOOP: k, max_iter, whether the robot is a vector space, whether limits apply.
+# LOOP: k, max_iter, whether the robot is a vector space, whether limits apply, whether the
+# trace keeps every iteration (else its one row is overwritten: no memory per iteration).
 
 
 @jit
@@ -254,18 +255,26 @@ def iterate(
     )
 
 
-def loop_segments(problem: Problem) -> list[tuple[int, np.ndarray]]:
-    """The driver's segments of a compiled method's packed buffers (slots Q ... CLAMPED)."""
+def trace_rows(problem: Problem, traces: bool) -> int:
+    """Rows of the energy trace a compiled solve needs: one per evaluated iterate (q_0 ...
+    q_max_iter) when ``traces``, else one (overwritten at every iteration)."""
+    return problem.max_iter + 1 if traces else 1
+
+
+def loop_segments(problem: Problem, traces: bool = True) -> list[tuple[int, np.ndarray]]:
+    """The driver's segments of a compiled method's packed buffers (slots Q ... CLAMPED);
+    with ``traces`` False the trace has one row (no memory proportional to the cap)."""
     robot = problem.robot
     b = robot.bounds
     limited = robot.has_limits
+    loop = [0, problem.max_iter, robot.is_vector_space, limited, traces]
     return [
         (Q, np.array(problem.q0, dtype=float)),
         (DQ, np.zeros(robot.nv)),
-        (TRACE, np.zeros((problem.max_iter + 1, problem.n_levels))),
+        (TRACE, np.zeros((trace_rows(problem, traces), problem.n_levels))),
         (LOWER, b.lower.astype(float)),
         (UPPER, b.upper.astype(float)),
-        (LOOP, np.array([0, problem.max_iter, robot.is_vector_space, limited], dtype=np.int64)),
+        (LOOP, np.array(loop, dtype=np.int64)),
         (Q_INDEX, b.q_index.astype(np.int64)),
         (V_INDEX, b.v_index.astype(np.int64)),
         (WRAP, b.wrap.astype(np.int64)),
@@ -273,10 +282,12 @@ def loop_segments(problem: Problem) -> list[tuple[int, np.ndarray]]:
     ]
 
 
-def method_buffers(problem: Problem, segments: Iterable[tuple[int, np.ndarray]]) -> Packed:
+def method_buffers(
+    problem: Problem, segments: Iterable[tuple[int, np.ndarray]], traces: bool = True
+) -> Packed:
     """A compiled method's packed buffers: the driver's segments, then the method's own
     (slots from :data:`N_LOOP_SLOTS`)."""
-    parts = [*loop_segments(problem), *segments]
+    parts = [*loop_segments(problem, traces), *segments]
     return Packed(1 + max(slot for slot, _ in parts), parts)
 
 
@@ -295,9 +306,10 @@ def begin_iteration(sf, si, mf, mi):
     loop = iseg(mi, LOOP)
     k, n_levels = loop[0], energy.size
     trace = fseg(mf, mi, TRACE)
+    row = k * loop[4]  # row 0 only, when the trace is not kept
     total = 0.0
     for level in range(n_levels):
-        trace[k * n_levels + level] = energy[level]
+        trace[row * n_levels + level] = energy[level]
         total += energy[level]
     if not np.isfinite(total):
         return DIVERGED
@@ -342,33 +354,28 @@ def limit_step(mf, mi):
 Kernel = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], int]
 
 
-def iterate_compiled(
-    problem: Problem,
-    stack: TaskStack,
-    kernel: Kernel,
-    buffers: Packed,
-    info: dict[str, Any] | None = None,
-) -> Result:
-    """Run a compiled method under the common loop (the semantics of :func:`iterate`).
+def run_compiled(robot: Robot, stack: TaskStack, kernel: Kernel, buffers: Packed) -> int:
+    """The compiled loop from the buffers' q and k = 0 until the kernel stops; its status code.
 
     Per iteration: Pinocchio's ``computeJointJacobians`` at q_k, then one call of
     ``kernel(stack.floats, stack.ints, buffers.floats, buffers.ints)``, which returns a
-    status code; on a manifold, ``pin.integrate`` and :func:`limit_step` follow.
+    status code; on a manifold, ``pin.integrate`` and :func:`limit_step` follow. The number
+    of updates applied is ``buffers.view(LOOP)[0]`` afterwards.
 
     Raises:
         DampingNotPositiveDefiniteError: the kernel's Cholesky factorization failed.
     """
     model, data = stack.model, stack.data
     sf, si, mf, mi = stack.floats, stack.ints, buffers.floats, buffers.ints
-    q, dq = buffers.view(Q), buffers.view(DQ)
+    q = buffers.view(Q)
     compute = pin.computeJointJacobians
     status = CONTINUE
-    if problem.robot.is_vector_space:
+    if robot.is_vector_space:
         while status == CONTINUE:
             compute(model, data, q)
             status = kernel(sf, si, mf, mi)
     else:
-        limited = problem.robot.has_limits
+        dq, limited = buffers.view(DQ), robot.has_limits
         while True:
             compute(model, data, q)
             status = kernel(sf, si, mf, mi)
@@ -379,11 +386,38 @@ def iterate_compiled(
                 limit_step(mf, mi)
     if status == NOT_POSITIVE_DEFINITE:
         raise DampingNotPositiveDefiniteError("Cholesky of D_k failed (not positive definite)")
-    k = int(buffers.view(LOOP)[0])
+    return status
+
+
+def compiled_result(
+    status: int, buffers: Packed, traces: bool, info: dict[str, Any] | None = None
+) -> Result:
+    """The :class:`Result` of a finished compiled loop: q, status, the updates applied and,
+    when ``traces``, the level energies at q_0 ... q_k (else an empty trace, 0 rows)."""
+    k = int(buffers.ints[buffers.ints[2 * LOOP]])  # LOOP[0]
+    trace = buffers.view(TRACE)
     return Result(
-        q=q.copy(),
+        q=buffers.view(Q).copy(),
         status=STATUS[status],
         iterations=k,
-        level_energy_trace=buffers.view(TRACE)[: k + 1].copy(),
+        level_energy_trace=trace[: k + 1].copy() if traces else trace[:0].copy(),
         info=info if info is not None else {},
     )
+
+
+def iterate_compiled(
+    problem: Problem,
+    stack: TaskStack,
+    kernel: Kernel,
+    buffers: Packed,
+    info: dict[str, Any] | None = None,
+) -> Result:
+    """Run a compiled method under the common loop (the semantics of :func:`iterate`):
+    :func:`run_compiled`, then :func:`compiled_result` with the trace the buffers keep.
+
+    Raises:
+        DampingNotPositiveDefiniteError: the kernel's Cholesky factorization failed.
+    """
+    status = run_compiled(problem.robot, stack, kernel, buffers)
+    traces = bool(buffers.view(LOOP)[4])
+    return compiled_result(status, buffers, traces, info)

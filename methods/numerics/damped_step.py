@@ -16,7 +16,7 @@ import numpy as np
 from ikbench.methods.framework.driver import DQ, N_LOOP_SLOTS, DampingNotPositiveDefiniteError
 from ikbench.methods.framework.interface import Parameter
 from ikbench.problems import Problem
-from ikbench.problems.compiled import fseg, inline, iseg, jit
+from ikbench.problems.compiled import Packed, fseg, inline, iseg, jit
 from ikbench.problems.kinematics import DIMS, J
 
 __all__ = (
@@ -25,8 +25,10 @@ __all__ = (
     "cholesky_solve",
     "damped_segments",
     "damped_spring_step",
+    "delta_value",
     "packed_damped_step",
     "resolve_delta",
+    "write_delta",
 )
 
 DELTA_PARAMETER = Parameter(
@@ -39,7 +41,20 @@ DELTA_PARAMETER = Parameter(
 
 def resolve_delta(value: Any, problem: Problem) -> float:
     """The damping constant delta: ``"problem"`` means the problem's Eq. 38 value."""
-    return float(problem.damping if value in (None, "problem") else value)
+    return delta_value(value, problem.damping)
+
+
+def delta_value(value: Any, damping: float) -> float:
+    """The damping constant delta (energy unit) of the parameter ``value``: ``"problem"`` (or
+    None) means ``damping``, the problem's Eq. 38 value."""
+    return float(damping if value is None or value == "problem" else value)
+
+
+def write_delta(buffers: Packed, value: Any, damping: float) -> float:
+    """Write delta (:func:`delta_value`) into the buffers' DELTA segment; returns it."""
+    delta = delta_value(value, damping)
+    buffers.floats[buffers.ints[2 * DELTA]] = delta
+    return delta
 
 
 @jit

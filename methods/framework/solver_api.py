@@ -1,0 +1,178 @@
+"""The public solver API: a method prepared once for a robot's target frames, then called in
+the user's own loop with target poses and q0 (:func:`prepare`, :class:`Solver`).
+
+Example (positions in the robot's length unit, rotations 3 x 3)::
+
+    solver = ikbench.prepare("spring_zeta", "panda", frames=["panda_hand"])
+    result = solver.solve([(position, rotation)], q0)
+
+A compiled method answers through its :class:`~ikbench.methods.framework.compiled.CompiledSolver`
+without building a :class:`~ikbench.problems.Problem` per call; any other method gets a
+validated problem per call (the same answer ``method.solve(problem)`` gives).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ikbench.methods.framework.compiled import CompiledSolver
+from ikbench.methods.framework.prepared import prepare_solver
+from ikbench.methods.framework.registry import parse_method_spec
+from ikbench.problems import Problem, Result, Robot, StoppingRule, Target, get_robot, spring_rules
+from ikbench.problems.exceptions import ProblemDefinitionError
+
+# A target of a query: a position (3,), or (position, rotation 3 x 3 or None).
+TargetPose = Any
+
+
+class Solver:
+    """A method prepared for one robot, its target frames, levels and stopping rule.
+
+    Attributes:
+        problem: The problem the solver was prepared from (its structure; target poses at
+            the origin, q0 the neutral configuration).
+        prepared: The method's prepared solver (``solve(problem)`` of the harness).
+    """
+
+    def __init__(self, problem: Problem, prepared: Any) -> None:
+        self.problem = problem
+        self.prepared = prepared
+        self._oriented = [t.rotation is not None for t in problem.targets]
+        self._kf = [t.kf for t in problem.targets]
+        self._km = [t.km for t in problem.targets]
+        self._nq = problem.robot.nq
+
+    def solve(self, targets: Sequence[TargetPose], q0: Any, max_iter: int | None = None) -> Result:
+        """Solve for the desired poses ``targets`` (one per prepared frame, in order) from q0.
+
+        Args:
+            targets: Per frame a position (3,), length unit, or a pair (position, rotation);
+                a frame prepared with orientation needs its rotation (3 x 3, orthonormal).
+            q0: Initial configuration, shape (robot.nq,), rad.
+            max_iter: Cap on updates; default: the prepared one.
+
+        Raises:
+            ProblemDefinitionError: a field has the wrong size or shape (named in the text).
+        """
+        positions, rotations = self._poses(targets)
+        q = np.asarray(q0, dtype=float)
+        if q.shape != (self._nq,):
+            raise ProblemDefinitionError("q0", f"must have {self._nq} entries, got shape {q.shape}")
+        cap = self.problem.max_iter if max_iter is None else max_iter
+        if isinstance(self.prepared, CompiledSolver):
+            return self.prepared.solve_targets(
+                positions, rotations, self._kf, self._km, q, cap, self.problem.damping
+            )
+        problem = self._problem(positions, rotations, q, cap)
+        begin = getattr(self.prepared, "begin", None)
+        if callable(begin):  # a per-solve method's own set-up (PerSolve.begin)
+            begin(problem)
+        return self.prepared.solve(problem)
+
+    def _poses(self, targets: Sequence[TargetPose]) -> tuple[list, list]:
+        if len(targets) != len(self._oriented):
+            raise ProblemDefinitionError(
+                "targets", f"needs {len(self._oriented)} poses (one per frame), got {len(targets)}"
+            )
+        positions, rotations = [], []
+        for i, (pose, oriented) in enumerate(zip(targets, self._oriented, strict=True)):
+            position, rotation = pose if isinstance(pose, tuple) else (pose, None)
+            position = np.asarray(position, dtype=float)
+            if position.shape != (3,):
+                raise ProblemDefinitionError(
+                    f"targets[{i}] position", f"must have 3 components, got {position.shape}"
+                )
+            if oriented:
+                if rotation is None:
+                    raise ProblemDefinitionError(f"targets[{i}] rotation", "is required")
+                rotation = np.asarray(rotation, dtype=float)
+                if rotation.shape != (3, 3):
+                    raise ProblemDefinitionError(
+                        f"targets[{i}] rotation", f"must be 3x3, got shape {rotation.shape}"
+                    )
+            positions.append(position)
+            rotations.append(rotation if oriented else None)
+        return positions, rotations
+
+    def _problem(self, positions: list, rotations: list, q0: np.ndarray, cap: int) -> Problem:
+        """A validated problem of the query, for a method without a compiled solver."""
+        targets = tuple(
+            dataclasses.replace(t, position=p, rotation=r)
+            for t, p, r in zip(self.problem.targets, positions, rotations, strict=True)
+        )
+        return dataclasses.replace(self.problem, targets=targets, q0=q0, max_iter=cap)
+
+
+def prepare(
+    method: str,
+    robot: Robot | str,
+    frames: Sequence[str],
+    levels: Sequence[int] | None = None,
+    position_only: Sequence[bool] | None = None,
+    *,
+    stopping: StoppingRule | None = None,
+    max_iter: int = 1000,
+    damping: float | None = None,
+    traces: bool = False,
+) -> Solver:
+    """A method prepared for targets on ``frames`` of ``robot``, to call in a loop.
+
+    Args:
+        method: A method spec, e.g. ``"spring_zeta"`` or ``"multiplier:alpha=0.4"``.
+        robot: A :class:`Robot` or the name of a catalogue robot (``get_robot``).
+        frames: The target frames, in the order :meth:`Solver.solve` takes their poses.
+        levels: Priority level of each frame (0 = highest; default: all 0).
+        position_only: Per frame, whether only its position is a target (default: none).
+        stopping: The stopping rule; default: a :class:`Problem`'s (0.1 mm and 0.01 deg on
+            every level).
+        max_iter: Cap on updates per call (default 1000, as a :class:`Problem`).
+        damping: delta of Eq. 26 (energy unit); default: Eq. 38 for the robot's reach.
+        traces: Whether results keep the per-iteration level energies.
+
+    Springs follow Eq. 36-37 for the robot's reach (K_f = 1; K_m = K_f L^2 / pi for a full
+    pose, 0 for a position-only target), as the generated problem families use.
+
+    Raises:
+        ProblemDefinitionError: a field is wrong (an unknown frame, lengths that differ).
+        KeyError or ValueError: an unknown method or robot, or a bad parameter.
+    """
+    robot = get_robot(robot) if isinstance(robot, str) else robot
+    frames = list(frames)
+    levels = [0] * len(frames) if levels is None else list(levels)
+    position_only = [False] * len(frames) if position_only is None else list(position_only)
+    for name, values in (("levels", levels), ("position_only", position_only)):
+        if len(values) != len(frames):
+            raise ProblemDefinitionError(
+                name, f"needs one entry per frame ({len(frames)}), got {len(values)}"
+            )
+    rules = spring_rules(robot.reach)
+    targets = tuple(
+        Target(
+            frame=frame,
+            position=np.zeros(3),
+            rotation=None if only else np.eye(3),
+            kf=rules.kf,
+            km=0.0 if only else rules.km,
+            level=int(level),
+        )
+        for frame, level, only in zip(frames, levels, position_only, strict=True)
+    )
+    problem = Problem(
+        id=f"prepared/{robot.name}",
+        robot=robot,
+        targets=targets,
+        q0=np.asarray(pin.neutral(robot.model), dtype=float),
+        stopping=stopping,  # type: ignore[arg-type]  # None: the Problem's default
+        max_iter=max_iter,
+        damping=damping,  # type: ignore[arg-type]  # None: Eq. 38
+    )
+    variant = parse_method_spec(method)
+    prepared = prepare_solver(variant.create(), problem)
+    if isinstance(prepared, CompiledSolver):
+        prepared.traces = traces
+    return Solver(problem, prepared)
