@@ -357,25 +357,38 @@ class DlsNullspace(CompiledMethod):
         return dls_segments(problem, stack, self.params)
 
     def _layout(self, solver: CompiledSolver) -> tuple:
-        """(buffers, which rows they weight, LEVEL_ROWS, SQRT_SPRING) of the solver's
-        buffers, read once per build."""
-        if solver.layout is None or solver.layout[0] is not solver.buffers:
-            rows = solver.buffers.view(LEVEL_ROWS)
+        """(buffers, which rows they weight, LEVEL_ROWS or None when that is every row in
+        order, SQRT_SPRING, PARAMS, :func:`damping_scale` by delta) of the solver's buffers,
+        read once per build."""
+        buffers = solver.buffers
+        if solver.layout is None or solver.layout[0] is not buffers:
+            rows = buffers.view(LEVEL_ROWS)
             weighted = np.zeros(solver.stack.n_rows, dtype=bool)
             weighted[rows] = True
-            sqrt_spring = solver.buffers.view(SQRT_SPRING)
-            solver.layout = (solver.buffers, weighted.tolist(), rows, sqrt_spring)
+            in_order = np.array_equal(rows, np.arange(solver.stack.n_rows))
+            scales: dict[float, tuple[float, float]] = {}
+            views = (buffers.view(SQRT_SPRING), buffers.view(PARAMS), scales)
+            solver.layout = (buffers, weighted.tolist(), None if in_order else rows, *views)
         return solver.layout
 
     def layout_fits(self, solver: CompiledSolver) -> bool:
         """The weighted rows of each level are those with a positive spring: the layout
-        (LEVEL_PTR, LEVEL_ROWS) holds while the query's zero springs are the prepared ones."""
-        return (solver.stack.spring > 0.0).tolist() == self._layout(solver)[1]
+        (LEVEL_PTR, LEVEL_ROWS) holds while the query's zero springs are the prepared ones
+        (springs are >= 0, so with every row weighted a count of nonzero ones suffices)."""
+        spring, (_, weighted, rows, _, _, _) = solver.stack.spring, self._layout(solver)
+        if rows is None:
+            return np.count_nonzero(spring) == spring.size
+        return (spring > 0.0).tolist() == weighted
 
     def write_query(self, solver: CompiledSolver, damping: float) -> dict:
         """lambda_max^2 and eps of the query's delta, and sqrt(K) of the weighted rows."""
-        params = solver.buffers.view(PARAMS)
-        params[0], params[1] = damping_scale(self.params, damping)
-        _, _, rows, sqrt_spring = self._layout(solver)
-        np.sqrt(solver.stack.spring[rows], out=sqrt_spring)
-        return {"damping": float(params[0])}
+        _, _, rows, sqrt_spring, params, scales = self._layout(solver)
+        if damping not in scales:
+            if len(scales) >= 64:  # a few deltas are usual; keep the cache small
+                scales.clear()
+            scales[damping] = damping_scale(self.params, damping)
+        lambda_max_sq, eps = scales[damping]
+        params[0], params[1] = lambda_max_sq, eps
+        spring = solver.stack.spring
+        np.sqrt(spring if rows is None else spring[rows], out=sqrt_spring)
+        return {"damping": lambda_max_sq}

@@ -214,15 +214,22 @@ class SpringZeta(CompiledMethod):
         """delta, and the springs of the query scaled by the level scales at zeta_0 (Eq. 33);
         the scales are the prepared ones (they depend on the structure only)."""
         buffers, stack = solver.buffers, solver.stack
-        if solver.layout is None or solver.layout[0] is not buffers:
-            scales = buffers.view(SCALES)
-            solver.layout = (buffers, scales[stack.row_level], buffers.view(SCALED_SPRING))
-        _, row_scales, scaled = solver.layout
+        _, row_scales, scaled, _, _ = self._layout(solver)
         np.multiply(stack.spring, row_scales, out=scaled)
         return {"delta": write_delta(buffers, self.params["delta"], damping)}
 
-    def finish(self, solver: CompiledSolver, result: Result) -> None:
+    def _layout(self, solver: CompiledSolver) -> tuple:
+        """(buffers, the prepared scale of each row, the SCALED_SPRING, STATE and ZETA_TRACE
+        views) of the solver's buffers, made once per build."""
         buffers = solver.buffers
-        result.info["final_zeta"] = float(buffers.view(STATE)[0])
+        if solver.layout is None or solver.layout[0] is not buffers:
+            row_scales = buffers.view(SCALES)[solver.stack.row_level]
+            views = (buffers.view(SCALED_SPRING), buffers.view(STATE), buffers.view(ZETA_TRACE))
+            solver.layout = (buffers, row_scales, *views)
+        return solver.layout
+
+    def finish(self, solver: CompiledSolver, result: Result) -> None:
+        _, _, _, state, zeta_trace = self._layout(solver)
+        result.info["final_zeta"] = float(state[0])
         if solver.traces:
-            result.info["zeta_trace"] = buffers.view(ZETA_TRACE)[: result.iterations].copy()
+            result.info["zeta_trace"] = zeta_trace[: result.iterations].copy()

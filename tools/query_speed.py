@@ -9,6 +9,7 @@ and the stack's e and J, ``TaskStack.update``). Each query is timed as the best 
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 
@@ -42,10 +43,13 @@ def main(count: int) -> None:
         query = np.array([best_of(lambda p=p, s=solver: s.solve(p)) for p in problems])
         whole = np.array([best_of(lambda p=p, m=method: m.solve(p)) for p in problems])
         slope, intercept = np.polyfit(iterations, query, 1)
+        capped = [dataclasses.replace(p, max_iter=0) for p in problems]
+        zero = np.median([best_of(lambda p=p, s=solver: s.solve(p)) for p in capped]) - floor
         print(
             f"{spec:14s} median query {np.median(query) * 1e6:6.1f} us "
             f"(solve(problem) {np.median(whole) * 1e6:6.1f} us), "
-            f"median {np.median(iterations):.0f} iterations; fixed {intercept * 1e6:5.1f} us, "
+            f"median {np.median(iterations):.0f} iterations; fixed {intercept * 1e6:5.1f} us "
+            f"(intercept), {zero * 1e6:4.1f} us (0-update query less the floor), "
             f"per iteration {slope * 1e6:5.2f} us "
             f"= {slope / floor:.2f} x floor"
         )

@@ -18,10 +18,11 @@ import numpy as np
 
 from ikbench.methods.framework.driver import (
     LOOP,
+    TRACE,
     Q,
     compiled_result,
     method_buffers,
-    run_compiled,
+    run_loop,
 )
 from ikbench.methods.framework.interface import Method
 from ikbench.methods.framework.prepared import PREPARED
@@ -117,6 +118,8 @@ class CompiledSolver:
         self._initial_ints = self.buffers.ints.copy()
         self._q = self.buffers.view(Q)
         self._loop = self.buffers.view(LOOP)
+        trace = self.buffers.view(TRACE)
+        self._trace = trace if self.traces else trace[:0].copy()
 
     def solve(self, problem: Problem) -> Result:
         """Answer the query of ``problem``, a problem of the prepared structure.
@@ -156,13 +159,14 @@ class CompiledSolver:
             or not method.layout_fits(self)
         ):
             self._build(max(max_iter, self._capacity) if self.traces else max_iter)
-        buffers = self.buffers
-        buffers.floats[:] = self._initial_floats
-        buffers.ints[:] = self._initial_ints
-        self._q[:] = q0
-        self._loop[1] = max_iter
+        buffers, q, loop = self.buffers, self._q, self._loop
+        mf, mi = buffers.floats, buffers.ints
+        mf[:] = self._initial_floats
+        mi[:] = self._initial_ints
+        q[:] = q0
+        loop[1] = max_iter
         info = method.write_query(self, damping)
-        status = run_compiled(self.robot, self.stack, method.kernel, buffers)
-        result = compiled_result(status, buffers, self.traces, info)
+        status = run_loop(self.robot, self.stack, method.kernel, mf, mi, q)
+        result = compiled_result(status, q, int(loop[0]), self._trace, self.traces, info)
         method.finish(self, result)
         return result

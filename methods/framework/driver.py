@@ -365,9 +365,16 @@ def run_compiled(robot: Robot, stack: TaskStack, kernel: Kernel, buffers: Packed
     Raises:
         DampingNotPositiveDefiniteError: the kernel's Cholesky factorization failed.
     """
+    return run_loop(robot, stack, kernel, buffers.floats, buffers.ints, buffers.view(Q))
+
+
+def run_loop(
+    robot: Robot, stack: TaskStack, kernel: Kernel, mf: np.ndarray, mi: np.ndarray, q: np.ndarray
+) -> int:
+    """:func:`run_compiled` on the method's two buffers and the view ``q`` of their Q slot
+    (a prepared solver keeps that view)."""
     model, data = stack.model, stack.data
-    sf, si, mf, mi = stack.floats, stack.ints, buffers.floats, buffers.ints
-    q = buffers.view(Q)
+    sf, si = stack.floats, stack.ints
     compute = pin.computeJointJacobians
     status = CONTINUE
     if robot.is_vector_space:
@@ -375,7 +382,7 @@ def run_compiled(robot: Robot, stack: TaskStack, kernel: Kernel, buffers: Packed
             compute(model, data, q)
             status = kernel(sf, si, mf, mi)
     else:
-        dq, limited = buffers.view(DQ), robot.has_limits
+        dq, limited = mf[mi[2 * DQ] : mi[2 * DQ] + mi[2 * DQ + 1]], robot.has_limits
         while True:
             compute(model, data, q)
             status = kernel(sf, si, mf, mi)
@@ -390,17 +397,21 @@ def run_compiled(robot: Robot, stack: TaskStack, kernel: Kernel, buffers: Packed
 
 
 def compiled_result(
-    status: int, buffers: Packed, traces: bool, info: dict[str, Any] | None = None
+    status: int,
+    q: np.ndarray,
+    k: int,
+    trace: np.ndarray,
+    keep_trace: bool,
+    info: dict[str, Any] | None = None,
 ) -> Result:
-    """The :class:`Result` of a finished compiled loop: q, status, the updates applied and,
-    when ``traces``, the level energies at q_0 ... q_k (else an empty trace, 0 rows)."""
-    k = int(buffers.ints[buffers.ints[2 * LOOP]])  # LOOP[0]
-    trace = buffers.view(TRACE)
+    """The :class:`Result` of a finished compiled loop after k updates: a copy of q and, if
+    ``keep_trace``, of the level energies at q_0 ... q_k from ``trace`` (the TRACE view),
+    else ``trace`` itself (an empty array of 0 rows and ``n_levels`` columns)."""
     return Result(
-        q=buffers.view(Q).copy(),
+        q=q.copy(),
         status=STATUS[status],
         iterations=k,
-        level_energy_trace=trace[: k + 1].copy() if traces else trace[:0].copy(),
+        level_energy_trace=trace[: k + 1].copy() if keep_trace else trace,
         info=info if info is not None else {},
     )
 
@@ -419,5 +430,8 @@ def iterate_compiled(
         DampingNotPositiveDefiniteError: the kernel's Cholesky factorization failed.
     """
     status = run_compiled(problem.robot, stack, kernel, buffers)
-    traces = bool(buffers.view(LOOP)[4])
-    return compiled_result(status, buffers, traces, info)
+    loop, trace = buffers.view(LOOP), buffers.view(TRACE)
+    keep = bool(loop[4])
+    return compiled_result(
+        status, buffers.view(Q), int(loop[0]), trace if keep else trace[:0], keep, info
+    )

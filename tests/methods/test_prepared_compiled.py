@@ -76,3 +76,17 @@ def test_a_query_with_another_number_of_targets_is_refused() -> None:
     two = next(p for p in paper_problems() if len(p.targets) != 1)
     with pytest.raises(ValueError, match="targets"):
         method.prepare_structure(two).solve(pose)
+
+
+@pytest.mark.parametrize("spec", SPECS)
+def test_a_query_with_zero_springs_is_answered_as_a_fresh_solve(spec: str) -> None:
+    """dls_nullspace's layout depends on which springs are zero: it is rebuilt, and back."""
+    import dataclasses
+
+    method = parse_method_spec(spec).create()
+    problems = build_suite("pose", count=3, robots=["panda"])
+    limp = [dataclasses.replace(t, km=0.0) for t in problems[1].targets]
+    queries = [problems[0], dataclasses.replace(problems[1], targets=tuple(limp)), problems[2]]
+    solver = method.prepare_structure(problems[0])
+    for problem in queries:
+        _same(solver.solve(problem), method.solve(problem))

@@ -1,0 +1,69 @@
+"""ikbench.prepare: a method prepared for a robot's frames, called with target poses and q0."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ikbench
+from ikbench.methods import parse_method_spec
+from ikbench.problems import ProblemDefinitionError, build_suite
+
+
+@pytest.fixture(scope="module")
+def pose_problems() -> list:
+    return build_suite("pose", count=6, robots=["panda"])
+
+
+def _prepared(spec: str, problem) -> ikbench.Solver:
+    frames = [t.frame for t in problem.targets]
+    return ikbench.prepare(spec, "panda", frames=frames, stopping=problem.stopping, max_iter=100)
+
+
+@pytest.mark.parametrize("spec", ["spring_zeta", "multiplier:alpha=0.4", "dls_nullspace"])
+def test_prepare_answers_as_the_method_solves_the_problem(spec: str, pose_problems) -> None:
+    solver, method = _prepared(spec, pose_problems[0]), parse_method_spec(spec).create()
+    for problem in pose_problems:
+        target = problem.targets[0]
+        result = solver.solve([(target.position, target.rotation)], problem.q0)
+        expected = method.solve(problem)
+        np.testing.assert_array_equal(result.q, expected.q)
+        assert (result.iterations, result.status) == (expected.iterations, expected.status)
+        assert result.level_energy_trace.shape == (0, 1)  # traces off by default
+
+
+def test_a_per_solve_method_is_prepared_through_the_same_api(pose_problems) -> None:
+    problem = pose_problems[0]
+    solver = _prepared("spring_zeta", problem)
+    solver.prepared = ikbench.methods.framework.prepared.PerSolve(
+        parse_method_spec("spring_zeta").create()
+    )
+    target = problem.targets[0]
+    result = solver.solve([(target.position, target.rotation)], problem.q0)
+    expected = parse_method_spec("spring_zeta").create().solve(problem)
+    np.testing.assert_array_equal(result.q, expected.q)
+
+
+@pytest.mark.parametrize(
+    ("call", "field"),
+    [
+        (lambda s, p: s.solve([], p.q0), "targets"),
+        (lambda s, p: s.solve([(np.zeros(3), np.eye(3))], np.zeros(3)), "q0"),
+        (lambda s, p: s.solve([(np.zeros(2), np.eye(3))], p.q0), r"targets\[0\] position"),
+        (lambda s, p: s.solve([np.zeros(3)], p.q0), r"targets\[0\] rotation"),
+        (lambda s, p: s.solve([(np.zeros(3), np.eye(2))], p.q0), r"targets\[0\] rotation"),
+    ],
+)
+def test_bad_queries_name_the_field(call, field: str, pose_problems) -> None:
+    solver = _prepared("spring_zeta", pose_problems[0])
+    with pytest.raises(ProblemDefinitionError, match=field):
+        call(solver, pose_problems[0])
+
+
+def test_bad_preparations_name_what_is_wrong() -> None:
+    with pytest.raises(ProblemDefinitionError, match="frame"):
+        ikbench.prepare("spring_zeta", "panda", frames=["no_such_frame"])
+    with pytest.raises(ProblemDefinitionError, match="levels"):
+        ikbench.prepare("spring_zeta", "panda", frames=["panda_hand_tcp"], levels=[0, 1])
+    with pytest.raises(KeyError, match="no_such_method"):
+        ikbench.prepare("no_such_method", "panda", frames=["panda_hand_tcp"])
