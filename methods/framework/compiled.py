@@ -25,7 +25,7 @@ from ikbench.methods.framework.driver import (
     run_loop,
 )
 from ikbench.methods.framework.interface import Method
-from ikbench.methods.framework.prepared import PREPARED
+from ikbench.methods.framework.prepared import PREPARED, PerSolve
 from ikbench.methods.framework.warmup import ensure_warm
 from ikbench.problems import Problem, Result, TaskStack
 from ikbench.problems.compiled import Packed
@@ -65,14 +65,20 @@ class CompiledMethod(Method):
     def finish(self, solver: CompiledSolver, result: Result) -> None:
         """Add the method's values to ``result.info`` after the loop."""
 
-    def prepare_structure(self, problem: Problem, traces: bool = True) -> CompiledSolver:
+    def prepare_structure(self, problem: Problem, traces: bool = True) -> CompiledSolver | PerSolve:
         """This method prepared for the structure of ``problem`` (the kernels loaded, the
         stack and the packed buffers built); ``traces``: keep the per-iteration energies in
-        every result (as ``solve`` does) or not (no memory proportional to the cap)."""
+        every result (as ``solve`` does) or not (no memory proportional to the cap). A
+        subclass without a ``kernel`` that defines its own ``solve`` gets a
+        :class:`~ikbench.methods.framework.prepared.PerSolve`."""
         self.prepare(problem)
+        if not hasattr(type(self), "kernel"):  # a subclass with only its own solve(problem)
+            return PerSolve(self)
         return CompiledSolver(self, problem, traces)
 
     def solve(self, problem: Problem) -> Result:
+        if not hasattr(type(self), "kernel"):
+            raise TypeError(f"{type(self).__name__} declares no kernel and no solve(problem)")
         return self.prepare_structure(problem).solve(problem)
 
 

@@ -90,3 +90,19 @@ def test_a_query_with_zero_springs_is_answered_as_a_fresh_solve(spec: str) -> No
     solver = method.prepare_structure(problems[0])
     for problem in queries:
         _same(solver.solve(problem), method.solve(problem))
+
+
+def test_a_compiled_subclass_with_only_its_own_solve_is_prepared_per_solve() -> None:
+    from ikbench.methods.framework.compiled import CompiledMethod
+    from ikbench.methods.framework.prepared import PER_SOLVE
+
+    class OwnSolve(CompiledMethod):
+        name = "own_solve"
+
+        def solve(self, problem: Problem) -> Result:
+            return Result(q=np.array(problem.q0), status="max_iter", iterations=0)  # type: ignore[arg-type]
+
+    problem = paper_problems()[0]
+    solver = OwnSolve().prepare_structure(problem)
+    assert solver.split == PER_SOLVE
+    assert solver.solve(problem).iterations == 0
