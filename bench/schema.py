@@ -30,7 +30,7 @@ from __future__ import annotations
 import re
 import sys
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -138,6 +138,11 @@ COLUMNS: tuple[Column, ...] = (
         ("non_default_params", "words", "–",
          "the parameters whose value differs from the method's declared default "
          "(empty: the default variant)"),
+        ("solver_split", "text", "–",
+         "how the harness set the method up (`ikbench list`): `prepared` (prepared once per "
+         "method variant, structure and worker process, outside the timer; each start a "
+         "query) or `per-solve` (the method's `prepare(problem)` before every start, outside "
+         "the timer, then its `solve(problem)`); empty for a method the worker did not know"),
     ),
     *_group(
         "outcome",
@@ -162,6 +167,13 @@ COLUMNS: tuple[Column, ...] = (
          "timing runs, their median", True),
         ("time_per_iter_s", "float", "s",
          "`wall_time_s / iterations` (NaN for 0 iterations)", True),
+        ("prepare_time_s", "float", "s",
+         "set-up outside the timer, summed over the starts (timing runs excluded): building "
+         "the prepared solver when this job was the first of its method variant and "
+         "structure in its worker process (0 when it reused one), plus a `per-solve` "
+         "method's `prepare(problem)` before each start; NaN when nothing was solved "
+         "(`not_applicable`, a method that could not be built, a timeout, a dead worker)",
+         True),
         ("floor_time_per_iter_s", "float", "s",
          "the Pinocchio floor of an iteration on this robot and these target frames (FK, "
          "joint Jacobians, each target's placement and world-aligned Jacobian), measured in "
@@ -253,8 +265,10 @@ GROUPS: tuple[str, ...] = tuple(dict.fromkeys(column.group for column in COLUMNS
 _ORDER = {column.name: position for position, column in enumerate(COLUMNS)}
 
 
+@lru_cache(maxsize=4096)
 def column_of(name: str) -> Column | None:
-    """The declared column ``name`` is (or matches the pattern of); None if undeclared."""
+    """The declared column ``name`` is (or matches the pattern of); None if undeclared
+    (remembered per name: every row asks for the same few)."""
     return next((column for column in COLUMNS if column.pattern.fullmatch(name)), None)
 
 

@@ -1,5 +1,6 @@
-"""``ikbench list``: the plugin API version, the methods with their role, default suites and
-every parameter (default, description), and the suites."""
+"""``ikbench list``: the plugin API version, the methods with their role, default suites,
+split (prepared once per structure, or set up per solve) and every parameter (default,
+description), and the suites."""
 
 from __future__ import annotations
 
@@ -16,7 +17,13 @@ from ikbench.methods import (
     registered_methods,
 )
 from ikbench.methods.framework.capabilities import capabilities_of
+from ikbench.methods.framework.prepared import PER_SOLVE, PREPARED, solver_split
 from ikbench.problems import SUITES
+
+SPLIT_MEANING = {
+    PREPARED: "prepared once per structure, each solve a query",
+    PER_SOLVE: "prepare(problem) and solve(problem) for every solve",
+}
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -47,6 +54,8 @@ def main(args: argparse.Namespace) -> int:
         description = getattr(cls, "description", "") or _first_line(cls.__doc__)
         print(f"  {name}: {description}" + (f"  [plugin {origin}]" if origin else ""))
         print(f"      {_declared(method_info(cls))}")
+        split = solver_split(cls)
+        print(f"      split: {split} ({SPLIT_MEANING.get(split, split)})")
         print(f"      capabilities: {capabilities_of(cls).summary()}")
         for key, spec in dict(getattr(cls, "parameters", {}) or {}).items():
             if isinstance(spec, Parameter):

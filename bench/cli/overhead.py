@@ -4,6 +4,9 @@ worker processes (:mod:`ikbench.bench.measure.overhead`)."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import sys
+from collections.abc import Callable
 
 from ikbench.bench.cli.options import add_selection_arguments, selection_of
 from ikbench.bench.measure.overhead import (
@@ -14,6 +17,7 @@ from ikbench.bench.measure.overhead import (
 from ikbench.bench.run.executors import Executor, SerialExecutor, make_executor
 from ikbench.bench.run.job import Attempts
 from ikbench.bench.run.pipeline import plan
+from ikbench.bench.run.plan import Selection
 from ikbench.problems.exceptions import IkBenchError
 
 
@@ -28,26 +32,57 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="also measure N worker processes (repeatable; default: 2)",
     )  # fmt: skip
     parser.add_argument("--repeat", type=int, default=3, help="runs per executor (best kept)")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     parser.set_defaults(handler=main)
+
+
+# Without --suite: a slice that takes about a minute on 2 cores, not the whole default
+# suite (which ran for about 20 minutes: every executor --repeat times).
+DEFAULT_SUITE = "pose"
+DEFAULT_COUNT = 20
+
+
+def _selection(args: argparse.Namespace) -> Selection:
+    """The arguments' selection; without ``--suite``, :data:`DEFAULT_SUITE` with
+    :data:`DEFAULT_COUNT` problems per robot (unless ``--count`` is given)."""
+    if args.suite:
+        return selection_of(args)
+    count = args.count or DEFAULT_COUNT
+    return dataclasses.replace(selection_of(args), suites=[DEFAULT_SUITE], count=count)
+
+
+def _progress(quiet: bool) -> Callable[[str], None]:
+    """A function printing a line on stderr (nothing when ``quiet``)."""
+    if quiet:
+        return lambda line: None
+    return lambda line: print(f"overhead: {line}", file=sys.stderr, flush=True)
 
 
 def main(args: argparse.Namespace) -> int:
     """Print the harness overhead and the run time, serial and with each ``--workers`` count.
 
     Executors are measured in turn, ``--repeat`` times; the repeat with the least elapsed
-    time of each is shown (the machine is shared and noisy).
+    time of each is shown (the machine is shared and noisy). Without ``--suite``, a small
+    slice (:data:`DEFAULT_SUITE`, :data:`DEFAULT_COUNT` problems per robot). Progress on
+    stderr unless ``--quiet``.
     """
     if args.repeat < 1:
         raise IkBenchError(f"--repeat must be >= 1, got {args.repeat}")
     # every job is also timed --repeat times (below 10 ms), as it was when this command
     # shared ``ikbench run``'s reading of the arguments
-    jobs = plan(selection_of(args), Attempts(repeat=args.repeat))
+    selection = _selection(args)
+    jobs = plan(selection, Attempts(repeat=args.repeat))
     counts = args.workers or [2]
+    say = _progress(args.quiet)
+    say(f"{len(jobs)} solves ({', '.join(selection.suite_names)}), each executor {args.repeat}x")
     best: dict[int, OverheadFigure] = {}
-    for _ in range(max(1, args.repeat)):
+    for run in range(1, max(1, args.repeat) + 1):
         executors: list[Executor] = [SerialExecutor(), *(make_executor(workers=n) for n in counts)]
         for position, executor in enumerate(executors):
-            figure = measure_overhead(jobs, executor)
+            name = f"{executor.name} ({executor.workers} worker{'s' * (executor.workers > 1)})"
+            label = f"run {run}/{args.repeat}, {name}"
+            figure = measure_overhead(jobs, executor, quiet=args.quiet, description=label)
+            say(f"{label}: {figure.elapsed_s:.1f} s")
             if position not in best or figure.elapsed_s < best[position].elapsed_s:
                 best[position] = figure
     figures = [best[i] for i in sorted(best)]

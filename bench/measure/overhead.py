@@ -1,15 +1,19 @@
 """Harness overhead: what the harness adds to a method's own measured time per solve.
 
 For each solve, the harness time runs from handing the job to the executor to having its
-row appended to the store: method construction, the solve, the common evaluator, the row,
+row appended to the store: the prepared solver's look-up (its build, once per method
+variant and structure in each process), the solve, the common evaluator, the row,
 pickling and the pipe (worker processes), and the store append. The method's own time is the
 row's ``wall_time_s`` (perf_counter around ``solve`` alone). The overhead is
 ``sum(harness) / sum(method) - 1`` over the solves; the median of the per-solve ratios is
-given too, since many quick solves weigh little in the sum.
+given too, since many quick solves weigh little in the sum. The harness's own time per
+solve leaves out the methods' set-up as well (the rows' ``prepare_time_s``: prepared once
+per method variant and structure in each process, or a per-solve method's ``prepare``).
 """
 
 from __future__ import annotations
 
+import math
 import tempfile
 import time
 from collections.abc import Sequence
@@ -19,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ikbench.bench.run.batch import progress_bar
 from ikbench.bench.run.executors import Executor
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.store import ResultStore
@@ -36,6 +41,9 @@ class OverheadFigure:
         harness_s: Sum of the per-solve harness times, s.
         elapsed_s: Wall time of the whole run, s.
         median_ratio: Median over solves of harness time / method time.
+        prepare_s: Sum of the rows' ``prepare_time_s`` (set-up outside the timer: each
+            prepared solver's build, once per method variant, structure and process, and
+            the per-solve methods' ``prepare``), s; part of ``harness_s``.
     """
 
     executor: str
@@ -45,24 +53,43 @@ class OverheadFigure:
     harness_s: float
     elapsed_s: float
     median_ratio: float
+    prepare_s: float = 0.0
 
     @property
     def overhead(self) -> float:
         """Harness time / method time - 1, summed over the solves."""
         return self.harness_s / self.method_s - 1.0
 
+    @property
+    def harness_per_solve_s(self) -> float:
+        """What the harness adds per solve beyond the method's set-up and query, s:
+        (harness - method - prepare time) / solves."""
+        return (self.harness_s - self.method_s - self.prepare_s) / max(1, self.solves)
 
-def measure_overhead(jobs: Sequence[Job], executor: Executor) -> OverheadFigure:
-    """Run ``jobs`` on ``executor`` with a throw-away store; the harness overhead."""
+
+def measure_overhead(
+    jobs: Sequence[Job], executor: Executor, *, quiet: bool = True, description: str = "solves"
+) -> OverheadFigure:
+    """Run ``jobs`` on ``executor`` with a throw-away store; the harness overhead. A
+    progress bar on stderr unless ``quiet`` (its updates fall outside each solve's
+    harness time, inside the elapsed time)."""
     harness: dict[int, float] = {}
     method: dict[int, float] = {}
-    with tempfile.TemporaryDirectory() as tmp, ResultStore(Path(tmp)) as store:
+    prepare = 0.0
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        ResultStore(Path(tmp)) as store,
+        progress_bar(len(jobs), quiet=quiet, description=description) as bar,
+    ):
         start = time.perf_counter()
         for index, solve in executor.solves(jobs):
             before = time.perf_counter()
             store.append(solve.row)
             harness[index] = executor.harness_time_s[index] + time.perf_counter() - before
             method[index] = float(solve.row["wall_time_s"])
+            prepared = float(solve.row.get("prepare_time_s", math.nan))
+            prepare += 0.0 if math.isnan(prepared) else prepared
+            bar.update()
         elapsed = time.perf_counter() - start
     h, m = np.array(list(harness.values())), np.array([method[i] for i in harness])
     return OverheadFigure(
@@ -73,11 +100,13 @@ def measure_overhead(jobs: Sequence[Job], executor: Executor) -> OverheadFigure:
         float(h.sum()),
         elapsed,
         float(np.median(h / m)),
+        float(prepare),
     )
 
 
 def format_overhead_table(figures: Sequence[OverheadFigure]) -> str:
-    """One line per executor: solves, method and harness seconds, overhead in percent."""
+    """One line per executor: solves, method, harness and prepare seconds, overhead in
+    percent, and the harness's own µs per solve (:attr:`OverheadFigure.harness_per_solve_s`)."""
     frame = pd.DataFrame(
         {
             "executor": [f.executor for f in figures],
@@ -85,8 +114,10 @@ def format_overhead_table(figures: Sequence[OverheadFigure]) -> str:
             "solves": [f.solves for f in figures],
             "method_s": [f.method_s for f in figures],
             "harness_s": [f.harness_s for f in figures],
+            "prepare_s": [f.prepare_s for f in figures],
             "elapsed_s": [f.elapsed_s for f in figures],
             "overhead_%": [100 * f.overhead for f in figures],
+            "harness_us_per_solve": [1e6 * f.harness_per_solve_s for f in figures],
             "median_solve_overhead_%": [100 * (f.median_ratio - 1) for f in figures],
         }
     )

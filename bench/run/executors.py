@@ -27,7 +27,7 @@ import numpy as np
 
 from ikbench.bench import processes
 from ikbench.bench.processes import PARENT_ENV, process_pool
-from ikbench.bench.run.job import Job
+from ikbench.bench.run.job import Job, grouped_order
 from ikbench.bench.run.solve import Solve, solve_job, unfinished
 from ikbench.bench.run.worker_pool import WorkerPool, WorkerSetup
 from ikbench.problems import Status
@@ -74,9 +74,11 @@ class SerialExecutor:
         self.harness_time_s: dict[int, float] = {}
 
     def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
-        for index, job in enumerate(jobs):
+        """The solves in :func:`~ikbench.bench.run.job.grouped_order` (each method variant
+        and structure prepared once), each with its job index."""
+        for index in grouped_order(jobs):
             start = time.perf_counter()
-            solve = solve_job(job)
+            solve = solve_job(jobs[index])
             self.harness_time_s[index] = time.perf_counter() - start
             yield index, solve
 
@@ -261,7 +263,10 @@ class DaskExecutor:
     after the others; only a solve that kills its worker again becomes an ``error`` row.
 
     Solves are sent in chunks (:func:`chunk_sizes`): a task costs the scheduler far more
-    than a sub-millisecond solve.
+    than a sub-millisecond solve. The chunks follow
+    :func:`~ikbench.bench.run.job.grouped_order`, so that a chunk holds jobs of one method
+    variant and structure, which its worker prepares once (each Dask worker process keeps
+    its prepared solvers from task to task).
     """
 
     name = "dask"
@@ -288,9 +293,9 @@ class DaskExecutor:
         with ExitStack() as stack:
             client = self._client(stack)
             futures: dict[Any, list[int]] = {}
-            start = 0
+            order, start = grouped_order(jobs), 0
             for size in chunk_sizes(len(jobs), self.workers):
-                indices = list(range(start, start + size))
+                indices = order[start : start + size]
                 futures[self._submit_chunk(client, indices, jobs)] = indices
                 start += size
             suspects: list[int] = []

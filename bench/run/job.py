@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -14,9 +14,11 @@ import numpy as np
 
 from ikbench.bench.results import method_params
 from ikbench.methods import MethodVariant
+from ikbench.methods.framework.prepared import structure_key
 from ikbench.problems import Problem
 
 SolveKey = tuple[str, str, str, str, str, str]
+SolverKey = tuple[str, tuple[tuple[str, Any], ...], Hashable]
 REPEAT_BELOW_S = 0.01  # timing repeats only for jobs faster than this
 
 
@@ -122,3 +124,30 @@ def row_key(row: Mapping[str, Any]) -> SolveKey:
         row.get("seed"),
         _attempts_tag(row),
     )
+
+
+def _hashable(value: Any) -> Any:
+    """``value``, or its ``repr`` when it cannot be hashed (a list parameter)."""
+    try:
+        hash(value)
+    except TypeError:
+        return repr(value)
+    return value
+
+
+def solver_key(job: Job) -> SolverKey:
+    """Which prepared solver answers ``job``: its method, every parameter value, and the
+    :func:`~ikbench.methods.framework.prepared.structure_key` of its problem (the start
+    does not matter)."""
+    variant = job.variant
+    params = tuple(sorted((k, _hashable(v)) for k, v in variant.params.items()))
+    return variant.name, params, structure_key(job.problem)
+
+
+def grouped_order(jobs: Sequence[Job]) -> list[int]:
+    """The job indices grouped by :func:`solver_key`: the groups in the order of their
+    first job, each group's jobs in job order (a stable sort), so that a worker given a run
+    of them prepares each method variant and structure once."""
+    first: dict[SolverKey, int] = {}
+    keys = [first.setdefault(solver_key(job), len(first)) for job in jobs]
+    return sorted(range(len(jobs)), key=keys.__getitem__)

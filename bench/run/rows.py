@@ -9,6 +9,7 @@ digits here, in the worker, so that the row in memory is the row either file giv
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -18,7 +19,8 @@ from ikbench.bench import schema
 from ikbench.bench.results import ENV_COLUMN, ENVIRONMENT, PARAM_PREFIX, environment_id, significant
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.metadata import environment
-from ikbench.methods import UnknownMethodError
+from ikbench.methods import UnknownMethodError, get_method_class
+from ikbench.methods.framework.prepared import solver_split
 from ikbench.problems import Evaluation, Problem, Result
 from ikbench.problems.best_known import KNOWN_SOURCE
 from ikbench.problems.stopping import ORIENTATION_TOL_DEG, POSITION_TOL_MM, TRACIK_AXIS_TOL
@@ -69,7 +71,8 @@ def _traces(job: Job, result: Result) -> dict[str, Any]:
 def tolerance_checks(problem: Problem, evaluation: Evaluation) -> dict[str, bool]:
     """Whether every target of the stopping rule's levels is within ikbench's tolerance
     (0.1 mm, 0.01 deg) and within TRAC-IK's (1e-5 m and rad on every error component)."""
-    on_rule = np.isin([t.level for t in problem.targets], problem.stopping.levels)
+    levels = set(problem.stopping.levels)
+    on_rule = np.array([t.level in levels for t in problem.targets], dtype=bool)
     mm = problem.robot.mm_per_unit
     position, angle = (
         evaluation.target_position_error[on_rule],
@@ -134,6 +137,7 @@ def build_row(
         "method_label": variant.label,
         **{PARAM_PREFIX + key: value for key, value in sorted(variant.params.items())},
         "non_default_params": tuple(str(name) for name in variant.non_default),
+        "solver_split": declared_split(job),
         "status": status,
         "method_status": str(result.status),
         "verified": bool(evaluation.converged),
@@ -142,6 +146,7 @@ def build_row(
         "iterations": iterations,
         "wall_time_s": wall_time_s,
         "time_per_iter_s": wall_time_s / iterations if iterations > 0 else math.nan,
+        "prepare_time_s": math.nan,  # set by the solve (bench/run/solve.py)
         **attempt_columns(job, 0, wall_time_s if evaluation.converged else math.nan, [wall_time_s]),
         "limit_violation": evaluation.limit_violation,
         "q_dist_rad": evaluation.q_distance,
@@ -178,6 +183,16 @@ def build_row(
     return row | environment_columns(job)
 
 
+def declared_split(job: Job) -> str:
+    """The split the job's method class declares (:func:`solver_split`: ``prepared`` or
+    ``per-solve``); empty for a method this process does not know. A solve replaces it by
+    its solver's own."""
+    try:
+        return solver_split(get_method_class(job.variant.name))
+    except UnknownMethodError:
+        return ""
+
+
 def environment_columns(job: Job) -> dict[str, Any]:
     """The row's environment, ``{name: version}`` of the harness's distributions and those
     the job's method declares (only the harness's for a method this process does not know),
@@ -186,5 +201,13 @@ def environment_columns(job: Job) -> dict[str, Any]:
         names = job.variant.distributions
     except UnknownMethodError:
         names = ()
+    env_id, versions = _environment_of(tuple(names))
+    return {ENV_COLUMN: env_id, ENVIRONMENT: dict(versions)}
+
+
+@lru_cache(maxsize=256)
+def _environment_of(names: tuple[str, ...]) -> tuple[str, dict[str, str]]:
+    """(env_id, versions) of the harness's distributions and ``names`` (installed versions
+    do not change while a process runs; each row gets a copy of the versions)."""
     versions = dict(environment(names))
-    return {ENV_COLUMN: environment_id(versions), ENVIRONMENT: versions}
+    return environment_id(versions), versions

@@ -1,12 +1,25 @@
-"""Solving one job: the method timed around ``solve`` alone, then judged by the common
+"""Solving one job: the query timed alone on a prepared solver, then judged by the common
 evaluator; whatever happens (an exception, a malformed result, a timeout, a dead worker)
-becomes a row."""
+becomes a row.
+
+Each process (the serial executor's, each worker's) keeps its prepared solvers
+(:data:`SOLVERS`, :class:`SolverCache`): the first job of a method variant and problem
+structure (:func:`ikbench.bench.run.job.solver_key`) builds the method and prepares it
+(:func:`ikbench.methods.framework.prepared.prepare_solver`) outside the timer; that job's
+row has the build time in ``prepare_time_s``, and later jobs, restarts and timing runs
+query the same solver (``prepare_time_s`` 0). A per-solve method
+(:class:`~ikbench.methods.framework.prepared.PerSolve`: no ``prepare_structure``) keeps
+its instance too and has its ``prepare(problem)`` called before every start, outside the
+timer, as before (its time is added to ``prepare_time_s``). The timer wraps
+``solver.solve(problem)`` alone.
+"""
 
 from __future__ import annotations
 
 import math
 import time
 import traceback
+from collections import OrderedDict
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,10 +28,11 @@ from typing import Any
 import numpy as np
 
 from ikbench.bench.run.floor import run_floor
-from ikbench.bench.run.job import REPEAT_BELOW_S, Job
+from ikbench.bench.run.job import REPEAT_BELOW_S, Job, SolverKey, solver_key
 from ikbench.bench.run.rows import attempt_columns, build_row
 from ikbench.methods import UnknownMethodError, get_method_class, method_origin
 from ikbench.methods.framework.capabilities import capabilities_of
+from ikbench.methods.framework.prepared import PerSolve, PreparedSolver, prepare_solver
 from ikbench.problems import Problem, Result, Status, evaluate
 from ikbench.problems.sampling import random_configuration
 
@@ -139,38 +153,111 @@ def refused_solve(job: Job) -> Solve | None:
     return None
 
 
-def _timed_solve(job: Job, check_refusal: bool = True) -> tuple[Any, float]:
-    """(outcome, s): a fresh method instance, prepared outside the timer, and its ``solve``
-    timed alone; the outcome is the Result, the exception it raised, or the Solve of a job
-    it cannot take (unless ``check_refusal`` is off) or a method that cannot be built (0 s)."""
+SOLVER_CACHE_SIZE = 256  # prepared solvers kept per process (least recently used dropped)
+
+
+class SolverCache:
+    """The prepared solvers of one process, keyed by :func:`solver_key`, the least recently
+    used dropped beyond ``size`` (so that a long run's memory stays bounded).
+
+    A solver is built (method instance, then
+    :func:`~ikbench.methods.framework.prepared.prepare_solver`) the first time a
+    key is asked for; a failing build is not kept (the next job tries again).
+
+    Attributes:
+        size: Solvers kept at most.
+        built: Solvers built so far (a cache miss each).
+    """
+
+    def __init__(self, size: int = SOLVER_CACHE_SIZE) -> None:
+        self.size = size
+        self.built = 0
+        self._solvers: OrderedDict[SolverKey, PreparedSolver] = OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self._solvers)
+
+    def clear(self) -> None:
+        """Forget every solver (a new worker process starts empty)."""
+        self._solvers.clear()
+
+    def solver(self, job: Job, key: SolverKey) -> tuple[PreparedSolver, float]:
+        """(solver, s): the prepared solver of ``key`` and the seconds this call spent
+        building it (0.0 when it was cached). Raises what building raises."""
+        solver = self._solvers.get(key)
+        if solver is not None:
+            self._solvers.move_to_end(key)
+            return solver, 0.0
+        start = time.perf_counter()
+        solver = prepare_solver(job.variant.create(), job.problem_for_start)
+        elapsed = time.perf_counter() - start
+        self.built += 1
+        self._solvers[key] = solver
+        if len(self._solvers) > self.size:
+            self._solvers.popitem(last=False)
+        return solver, elapsed
+
+
+SOLVERS = SolverCache()  # this process's prepared solvers
+
+
+@dataclass
+class Timed:
+    """One timed query: what ``solve`` gave (a Result, an exception, or the Solve of a job
+    that was refused or could not be prepared), its time, and the set-up outside the timer.
+
+    Attributes:
+        outcome: The Result, the exception, or a finished :class:`Solve`.
+        wall_time_s: Seconds of ``solver.solve(problem)`` alone (0.0 when not solved).
+        prepare_time_s: Seconds outside the timer: building the solver (0.0 when reused)
+            plus, for a per-solve method, its ``prepare(problem)``.
+        split: The solver's split (``prepared`` / ``per-solve``; empty when none was made).
+    """
+
+    outcome: Any
+    wall_time_s: float
+    prepare_time_s: float = 0.0
+    split: str = ""
+
+
+def _timed_solve(job: Job, key: SolverKey, check_refusal: bool = True) -> Timed:
+    """The query of ``job`` on this process's prepared solver of ``key`` (built outside the
+    timer when missing; a per-solve method's ``prepare(problem)`` runs before the timer),
+    ``solver.solve`` timed alone. A job the method cannot take (unless ``check_refusal`` is
+    off) or a method that cannot be built or prepared gives its Solve (0 s)."""
     refused = refused_solve(job) if check_refusal else None
     if refused is not None:
-        return refused, 0.0
+        return Timed(refused, 0.0)
+    problem = job.problem_for_start
     try:
-        method = job.variant.create()
-        prepare = getattr(method, "prepare", None)
-        if callable(prepare):  # outside the timer: robot-only work (Method.prepare)
-            prepare(job.problem_for_start)
-    except Exception as exc:  # a method that cannot even be built is an error row
-        return judge_outcome(job, exc, 0.0), 0.0
+        solver, prepare_s = SOLVERS.solver(job, key)
+        if isinstance(solver, PerSolve):  # outside the timer: Method.prepare, as before
+            begun = time.perf_counter()
+            solver.begin(problem)
+            prepare_s += time.perf_counter() - begun
+    except Exception as exc:  # a method that cannot be built or prepared is an error row
+        return Timed(judge_outcome(job, exc, 0.0), 0.0)
     start = time.perf_counter()
     outcome: Any
     try:
-        outcome = method.solve(job.problem_for_start)
+        outcome = solver.solve(problem)
     except Exception as exc:
         outcome = exc
-    return outcome, time.perf_counter() - start
+    wall = time.perf_counter() - start
+    return Timed(outcome, wall, prepare_s, str(getattr(solver, "split", "")))
 
 
-def solve_start(job: Job) -> Solve:
-    """One start of ``job``: solve ``job.problem_for_start`` with a fresh method instance,
-    timed around ``solve`` alone; exceptions are recorded, never raised. A problem outside
-    the method's capabilities is a ``not_applicable`` row, not a solve."""
-    outcome, wall = _timed_solve(job)
-    if isinstance(outcome, Solve):
-        return outcome
-    solve = judge_outcome(job, outcome, wall)
+def solve_start(job: Job, key: SolverKey | None = None) -> Solve:
+    """One start of ``job``: ``job.problem_for_start`` asked of this process's prepared
+    solver (:data:`SOLVERS`), timed around ``solver.solve`` alone; exceptions are recorded,
+    never raised. A problem outside the method's capabilities is a ``not_applicable`` row,
+    not a solve. The row's ``prepare_time_s`` and ``solver_split`` say what was set up."""
+    timed = _timed_solve(job, solver_key(job) if key is None else key)
+    if isinstance(timed.outcome, Solve):
+        return timed.outcome
+    solve = judge_outcome(job, timed.outcome, timed.wall_time_s)
     solve.row["floor_time_per_iter_s"] = run_floor(job.problem_for_start)  # after the timer
+    solve.row.update(prepare_time_s=timed.prepare_time_s, solver_split=timed.split)
     return solve
 
 
@@ -216,24 +303,24 @@ def _time_again(job: Job, first: list[Solve]) -> list[float]:
     problem's structure, not on the start)."""
     if first[0].row["status"] == Status.NOT_APPLICABLE:
         return [0.0] * len(first)
-    times = []
+    key, times = solver_key(job), []
     for attempt in range(len(first)):
         start = None if attempt == 0 else restart_configuration(job.problem, attempt)
         started = job if start is None else job.starting_at(start)
-        times.append(_timed_solve(started, check_refusal=False)[1])
+        times.append(_timed_solve(started, key, check_refusal=False).wall_time_s)
     return times
 
 
 def _starts(job: Job, count: int | None = None) -> list[Solve]:
     """Solves of the job from q0 and then from restarts, until one is verified, the budget
     is spent, the restarts are used up, or ``count`` starts are made."""
-    attempts, spent = job.attempts, 0.0
+    attempts, spent, key = job.attempts, 0.0, solver_key(job)
     solves: list[Solve] = []
     unbounded = attempts.budget_s is not None and not attempts.restarts
     limit = count or (MAX_STARTS if unbounded else attempts.restarts + 1)
     while len(solves) < limit:
         start = None if not solves else restart_configuration(job.problem, len(solves))
-        solves.append(solve_start(job if start is None else job.starting_at(start)))
+        solves.append(solve_start(job if start is None else job.starting_at(start), key))
         spent += solves[-1].result.wall_time_s
         if count is None and (solves[-1].row["verified"] or _hopeless(solves[-1])):
             break
@@ -263,6 +350,7 @@ def solve_job(job: Job) -> Solve:
     wall = float(np.median(totals))
     best.row.update(
         iterations=iterations,
+        prepare_time_s=sum(float(s.row["prepare_time_s"]) for s in first),
         wall_time_s=wall,
         time_per_iter_s=wall / iterations if iterations > 0 else math.nan,
         **attempt_columns(job, len(first) - 1, float(np.median(success)), totals),

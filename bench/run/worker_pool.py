@@ -2,6 +2,10 @@
 
 Each worker is a :mod:`multiprocessing` process that receives one job at a time over a pipe,
 runs :func:`ikbench.bench.run.solve.solve_job` (which times the solve alone) and sends the row back.
+A robot (its Pinocchio model, most of a job's bytes) crosses the pipe once per worker
+(:class:`MessageEncoder`); each worker keeps its prepared solvers
+(:data:`ikbench.bench.run.solve.SOLVERS`) and is given the jobs of one method variant and
+structure while there are some (:class:`PendingJobs`), so that it prepares each once.
 The parent therefore always knows which solve each worker is running, so:
 
 - a worker that dies (segfault in a native solver, ``os._exit``, killed from outside as an
@@ -22,21 +26,25 @@ by any signal, ``kill -9`` included, ends at once on Linux and within
 
 from __future__ import annotations
 
+import copyreg
 import importlib
+import io
 import multiprocessing as mp
+import pickle
 import signal
 import time
+from collections import deque
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
 from ikbench.bench.processes import Parent, start_child
-from ikbench.bench.run.job import Job
-from ikbench.bench.run.solve import solve_job, unfinished
+from ikbench.bench.run.job import Job, SolverKey, solver_key
+from ikbench.bench.run.solve import SOLVERS, solve_job, unfinished
 from ikbench.methods import load_plugins, register_method, registered_methods
 from ikbench.methods.framework.warmup import ensure_warm
-from ikbench.problems import Status
+from ikbench.problems import Robot, Status
 
 
 def class_path(cls: type) -> str:
@@ -101,15 +109,63 @@ def exit_description(exitcode: int | None) -> str:
 RETRY = object()  # a job re-queued after its worker died
 
 
+_RECEIVED: dict[str, Robot] = {}  # a worker's robots, by digest (MessageEncoder)
+
+
+def _robot_in_full(digest: str, pickled: bytes) -> Robot:
+    """A robot received in full (its own pickle), kept for the later messages."""
+    robot = _RECEIVED[digest] = pickle.loads(pickled)
+    return robot
+
+
+def _robot_received(digest: str) -> Robot:
+    """A robot this worker received in full before."""
+    return _RECEIVED[digest]
+
+
+class _OncePickler(pickle.Pickler):
+    """Pickles a message for one worker; a robot (with its Pinocchio model: most of a
+    job's bytes) goes in full the first time only, then by its digest."""
+
+    def __init__(self, file: io.BytesIO, sent: set[str]) -> None:
+        super().__init__(file, protocol=pickle.HIGHEST_PROTOCOL)
+        self.sent: set[str] = sent
+        self.new: set[str] = set()
+        self.dispatch_table = {**copyreg.dispatch_table, Robot: self._reduce_robot}
+
+    def _reduce_robot(self, robot: Robot) -> tuple:
+        digest = robot.__reduce__()[1][1]  # (restore, (cls, digest, payload)), kept bytes
+        if digest in self.sent or digest in self.new:
+            return _robot_received, (digest,)
+        self.new.add(digest)
+        return _robot_in_full, (digest, pickle.dumps(robot, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+class MessageEncoder:
+    """The bytes of the messages to one worker process (:class:`_OncePickler`); the
+    worker reads them with ``Connection.recv``."""
+
+    def __init__(self) -> None:
+        self.sent: set[str] = set()
+
+    def encode(self, message: Any) -> bytes:
+        buffer = io.BytesIO()
+        pickler = _OncePickler(buffer, self.sent)
+        pickler.dump(message)
+        self.sent |= pickler.new
+        return buffer.getvalue()
+
+
 READY = "ready"  # a worker's first message: set up, kernels loaded
 START_TIMEOUT_S = 120.0  # the longest wait for a new worker's READY
 
 
 def _worker_main(conn: Connection, setup: WorkerSetup, parent: Parent) -> None:
-    """Worker loop: set up, send :data:`READY`, then receive (index, job) and send
-    (index, row); ``None`` stops it."""
+    """Worker loop: set up, send :data:`READY`, then receive (index, job) (as
+    :class:`MessageEncoder` writes it) and send (index, row); ``None`` stops it."""
     start_child(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    SOLVERS.clear()  # a forked worker prepares its own solvers (its prepare times are its own)
     setup.apply()
     ensure_warm()
     conn.send(READY)
@@ -143,6 +199,48 @@ class _Worker:
     index: int | None = None
     job: Job | None = None
     started: float = 0.0
+    group: SolverKey | None = None  # the solver key of its last job
+    encoder: MessageEncoder = field(default_factory=MessageEncoder)
+
+
+class PendingJobs:
+    """The jobs not yet handed to a worker, by :func:`~ikbench.bench.run.job.solver_key`
+    (the groups in the order of their first job, each in job order), so that each worker
+    keeps to one method variant and structure while it has jobs and prepares it once."""
+
+    def __init__(self, jobs: Sequence[Job]) -> None:
+        self._groups: dict[SolverKey, deque[tuple[int, Job]]] = {}
+        for index, job in enumerate(jobs):
+            self._groups.setdefault(solver_key(job), deque()).append((index, job))
+
+    def __bool__(self) -> bool:
+        return bool(self._groups)
+
+    def take(
+        self, group: SolverKey | None, busy: set[SolverKey]
+    ) -> tuple[SolverKey, int, Job] | None:
+        """The next job for a worker whose last job was of ``group``: the next of that
+        group, else the first of a group no worker in ``busy`` has, else the next of the
+        largest group; None when none is left."""
+        if not self._groups:
+            return None
+        if group not in self._groups:
+            free = (key for key in self._groups if key not in busy)
+            largest = max(self._groups, key=lambda key: len(self._groups[key]))
+            group = next(free, largest)
+        queue = self._groups[group]
+        index, job = queue.popleft()
+        if not queue:
+            del self._groups[group]
+        return group, index, job
+
+    def put_back(self, index: int, job: Job) -> None:
+        """A job to run again first (its worker died): at the head of its group."""
+        key = solver_key(job)
+        if key in self._groups:
+            self._groups[key].appendleft((index, job))
+        else:
+            self._groups = {key: deque([(index, job)]), **self._groups}
 
 
 class WorkerPool:
@@ -209,7 +307,7 @@ class WorkerPool:
 
     def imap_unordered(self, jobs: Sequence[Job]) -> Iterator[tuple[int, dict[str, Any], float]]:
         """(job index, row, harness seconds from dispatch to row) per job, as they finish."""
-        pending = list(enumerate(jobs))[::-1]
+        pending = PendingJobs(jobs)
         remaining = len(jobs)
         self._retried = {}
         try:
@@ -223,11 +321,14 @@ class WorkerPool:
         finally:
             self.close()
 
-    def _dispatch(self, worker: _Worker, pending: list[tuple[int, Job]]) -> None:
-        worker.index, worker.job = pending.pop() if pending else (None, None)
-        if worker.job is not None:
+    def _dispatch(self, worker: _Worker, pending: PendingJobs) -> None:
+        busy = {w.group for w in self._pool if w.job is not None and w.group is not None}
+        taken = pending.take(worker.group, busy)
+        worker.index, worker.job = (None, None) if taken is None else taken[1:]
+        if taken is not None:
+            worker.group = taken[0]
             worker.started = time.perf_counter()
-            worker.conn.send((worker.index, worker.job))
+            worker.conn.send_bytes(worker.encoder.encode((worker.index, worker.job)))
 
     def _timeout(self) -> float | None:
         if self.time_limit_s is None:
@@ -237,9 +338,7 @@ class WorkerPool:
             return None
         return max(0.0, min(busy) + self.time_limit_s - time.perf_counter())
 
-    def _collect(
-        self, pending: list[tuple[int, Job]]
-    ) -> Iterator[tuple[int, dict[str, Any], float]]:
+    def _collect(self, pending: PendingJobs) -> Iterator[tuple[int, dict[str, Any], float]]:
         """Wait for rows, deaths or deadlines; yield what finished and refill the workers."""
         busy = [w for w in self._pool if w.job is not None]
         waitables = [w.conn for w in busy] + [w.process.sentinel for w in busy]
@@ -254,15 +353,15 @@ class WorkerPool:
             assert worker.index is not None  # set with the job by _dispatch
             finished = (worker.index, row, now - worker.started)
             if row is RETRY:
-                pending.append((worker.index, worker.job))
+                pending.put_back(worker.index, worker.job)
             if worker.process.is_alive():
                 worker.job = None
             else:  # died or killed at the time limit: replace it
                 self._stop(worker, kill=True)
-                worker = self._pool[position] = self._start_worker()
+                worker = self._pool[position] = self._start_worker()  # nothing prepared
+            self._dispatch(worker, pending)  # first, so it works while the row is handled
             if row is not RETRY:
                 yield finished
-            self._dispatch(worker, pending)
 
     def _finished(self, worker: _Worker, ready: set[Any], now: float) -> Any:
         """The row this worker produced, if it finished, died or ran out of time; ``RETRY``

@@ -1,0 +1,193 @@
+"""Prepared solvers in the harness: each method variant and structure prepared once per
+process outside the timer, every start a query; per-solve methods set up as before."""
+
+from __future__ import annotations
+
+import argparse
+import pickle
+from collections import Counter
+from pathlib import Path
+
+import prepared_methods
+import pytest
+from prepared_methods import events
+
+from ikbench.bench.cli import overhead as overhead_cli
+from ikbench.bench.cli.listing import main as list_main
+from ikbench.bench.run.batch import run_jobs
+from ikbench.bench.run.executors import ProcessExecutor, SerialExecutor
+from ikbench.bench.run.job import Attempts, Job, grouped_order, solver_key
+from ikbench.bench.run.solve import SOLVERS, SolverCache
+from ikbench.bench.run.worker_pool import MessageEncoder, PendingJobs
+from ikbench.methods import parse_method_spec
+from ikbench.methods.framework.prepared import PER_SOLVE, PREPARED
+from ikbench.problems import Problem, Status, build_suite
+
+prepared_methods.register()
+ROBOTS = ("panda", "ur5")
+PROBLEMS_PER_ROBOT = 3
+RESTARTS = 2
+
+
+@pytest.fixture(scope="module")
+def problems() -> list[Problem]:
+    """Pose problems, problem-major as a plan gives them: one structure per robot."""
+    return list(build_suite("pose", PROBLEMS_PER_ROBOT, robots=list(ROBOTS)))
+
+
+@pytest.fixture(autouse=True)
+def fresh_solvers() -> None:
+    """Every test starts with no prepared solver in this process."""
+    SOLVERS.clear()
+
+
+def _jobs(problems: list[Problem], spec: str, restarts: int = 0) -> list[Job]:
+    variant = parse_method_spec(spec)
+    return [Job(p, variant, "pose", attempts=Attempts(restarts=restarts)) for p in problems]
+
+
+def test_a_structure_is_prepared_once_and_queried_for_every_problem_and_restart(
+    problems: list[Problem], tmp_path: Path
+) -> None:
+    log = tmp_path / "log"
+    jobs = _jobs(problems, f"test_counts_prepares:log={log}", RESTARTS)
+    solves = run_jobs(jobs, quiet=True, executor=SerialExecutor())
+    logged = events(log)
+    prepares = Counter(robot for event, _, robot in logged if event == "prepare")
+    assert prepares == dict.fromkeys(ROBOTS, 1)
+    queries = [event for event, _, _ in logged if event == "query"]
+    assert len(queries) == len(jobs) * (RESTARTS + 1)  # every start a query, none skipped
+    assert all(s.row["restarts"] == RESTARTS for s in solves)
+    assert {s.row["solver_split"] for s in solves} == {PREPARED}
+    built = [s.row["prepare_time_s"] > 0 for s in solves]
+    first = [grouped_order(jobs).index(i) % PROBLEMS_PER_ROBOT == 0 for i in range(len(jobs))]
+    assert built == first  # only the first job of each structure built its solver
+
+
+@pytest.mark.slow
+def test_each_worker_prepares_a_structure_at_most_once(
+    problems: list[Problem], tmp_path: Path
+) -> None:
+    log = tmp_path / "log"
+    jobs = _jobs(problems, f"test_counts_prepares:log={log}", RESTARTS)
+    solves = run_jobs(jobs, quiet=True, executor=ProcessExecutor(2))
+    prepares = Counter((pid, robot) for event, pid, robot in events(log) if event == "prepare")
+    assert set(prepares.values()) == {1}
+    assert {robot for _, robot in prepares} == set(ROBOTS)
+    assert [s.job for s in solves] == jobs  # job order, whatever the workers did
+    assert sum(s.row["prepare_time_s"] > 0 for s in solves) == len(prepares)
+
+
+def test_the_timer_excludes_the_prepare_and_prepare_time_holds_it(
+    problems: list[Problem], tmp_path: Path
+) -> None:
+    sleep_s = 0.3
+    spec = f"test_counts_prepares:log={tmp_path / 'log'},sleep={sleep_s}"
+    same_robot = [problems[0], problems[len(ROBOTS)]]
+    assert same_robot[0].robot.name == same_robot[1].robot.name
+    first, second = run_jobs(_jobs(same_robot, spec), quiet=True)
+    assert first.row["prepare_time_s"] >= sleep_s
+    assert first.row["wall_time_s"] < sleep_s / 3  # generous: a query that returns q0
+    assert second.row["prepare_time_s"] == 0.0  # the same structure: no sleep again
+    assert second.row["wall_time_s"] < sleep_s / 3
+
+
+def test_a_per_solve_method_has_prepare_called_before_every_solve(
+    problems: list[Problem], tmp_path: Path
+) -> None:
+    log = tmp_path / "log"
+    jobs = _jobs(problems, f"test_counts_begins:log={log}", RESTARTS)
+    solves = run_jobs(jobs, quiet=True)
+    logged = [event for event, _, _ in events(log)]
+    assert logged == ["begin", "solve"] * (len(jobs) * (RESTARTS + 1))
+    assert {s.row["solver_split"] for s in solves} == {PER_SOLVE}
+    assert all(s.row["prepare_time_s"] >= 0 for s in solves)
+
+
+def test_a_failing_prepare_structure_is_an_error_row_and_the_run_goes_on(
+    problems: list[Problem], tmp_path: Path
+) -> None:
+    log = tmp_path / "log"
+    spec = f"test_counts_prepares:log={log},fail=True"
+    jobs = [*_jobs(problems[:2], spec, RESTARTS), *_jobs(problems[:1], "test_counts_begins")]
+    solves = run_jobs(jobs, quiet=True)
+    for solve in solves[:2]:
+        assert solve.row["status"] == Status.ERROR
+        assert "RuntimeError: no structure today" in solve.row["message"]
+        assert solve.row["wall_time_s"] == 0.0 and solve.row["restarts"] == 0
+    assert solves[2].row["status"] == Status.MAX_ITER  # the next method still runs
+    assert len(SOLVERS) == 1  # a failed build is not kept
+
+
+def test_rows_keep_the_job_order_while_jobs_run_grouped_by_structure(
+    problems: list[Problem], tmp_path: Path
+) -> None:
+    variants = [f"test_counts_begins:log={tmp_path / 'a'}", "test_counts_begins"]
+    jobs = [j for p in problems for j in (_jobs([p], variants[0])[0], _jobs([p], variants[1])[0])]
+    order = grouped_order(jobs)
+    keys = [solver_key(jobs[i]) for i in order]
+    assert sorted(order) == list(range(len(jobs)))
+    assert len(dict.fromkeys(keys)) == 2 * len(ROBOTS)  # one group per variant and robot
+    assert keys == sorted(keys, key=list(dict.fromkeys(keys)).index)  # contiguous groups
+    solves = run_jobs(jobs, quiet=True)
+    assert [s.job for s in solves] == jobs
+    assert [s.row["problem_id"] for s in solves] == [j.problem.id for j in jobs]
+
+
+def test_the_solver_cache_is_bounded_and_drops_the_least_recently_used(
+    problems: list[Problem],
+) -> None:
+    cache = SolverCache(size=1)
+    panda, ur5 = _jobs([problems[0], problems[1]], "test_counts_begins")
+    assert panda.problem.robot.name != ur5.problem.robot.name
+    assert cache.solver(panda, solver_key(panda))[1] > 0
+    assert cache.solver(panda, solver_key(panda))[1] == 0.0
+    cache.solver(ur5, solver_key(ur5))
+    assert len(cache) == 1 and cache.built == 2
+    cache.solver(panda, solver_key(panda))
+    assert cache.built == 3  # panda was dropped, so it is built again
+
+
+def test_pending_jobs_keep_a_worker_on_its_structure(problems: list[Problem]) -> None:
+    jobs = _jobs(problems, "test_counts_begins")
+    pending = PendingJobs(jobs)
+    first = pending.take(None, set())
+    assert first is not None
+    other = pending.take(None, {first[0]})  # a second worker takes another structure
+    assert other is not None and other[0] != first[0]
+    again = pending.take(first[0], {other[0]})
+    assert again is not None and again[0] == first[0] and again[1] > first[1]
+
+
+def test_list_says_which_split_each_method_uses(capsys: pytest.CaptureFixture) -> None:
+    list_main(argparse.Namespace())
+    out = capsys.readouterr().out
+    assert "split: per-solve" in out
+    lines = out.splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith("  test_counts_prepares:"))
+    assert any(line.strip().startswith("split: prepared") for line in lines[header : header + 4])
+
+
+def test_a_worker_gets_each_robot_in_full_once(problems: list[Problem]) -> None:
+    jobs = _jobs(problems, "test_counts_begins")
+    encoder = MessageEncoder()
+    sizes = [len(encoder.encode((i, job))) for i, job in enumerate(jobs)]
+    first = {job.problem.robot.name: i for i, job in reversed(list(enumerate(jobs)))}
+    assert all(sizes[i] > 10_000 for i in first.values())  # the model goes once per robot
+    assert all(size < 5_000 for i, size in enumerate(sizes) if i not in first.values())
+    fresh = MessageEncoder()  # a new worker gets the robot in full again
+    assert len(fresh.encode((0, jobs[-1]))) > 10_000
+    reader = MessageEncoder()  # read in order, as a worker does
+    decoded = [pickle.loads(reader.encode((i, job)))[1] for i, job in enumerate(jobs)]
+    assert [d.problem.id for d in decoded] == [j.problem.id for j in jobs]
+    assert all(d.problem.robot is j.problem.robot for d, j in zip(decoded, jobs, strict=True))
+
+
+def test_overhead_without_a_suite_runs_a_small_slice() -> None:
+    parser = argparse.ArgumentParser()
+    overhead_cli.add_parser(parser.add_subparsers())
+    default = overhead_cli._selection(parser.parse_args(["overhead"]))
+    assert default.suite_names == [overhead_cli.DEFAULT_SUITE]
+    assert default.count == overhead_cli.DEFAULT_COUNT
+    chosen = overhead_cli._selection(parser.parse_args(["overhead", "--suite", "paper"]))
+    assert chosen.suite_names == ["paper"] and chosen.count is None
