@@ -74,11 +74,13 @@ class SerialExecutor:
         self.harness_time_s: dict[int, float] = {}
 
     def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
-        """The solves in :func:`~ikbench.bench.run.job.grouped_order` (each method variant
-        and structure prepared once), each with its job index."""
-        for index in grouped_order(jobs):
+        """The solves in job order (the store gets them in the plan's order, and a crash
+        keeps exactly the jobs before it); this process's solver cache
+        (:data:`~ikbench.bench.run.solve.SOLVERS`, larger than the method variants times
+        structures of any one suite) prepares each method variant and structure once."""
+        for index, job in enumerate(jobs):
             start = time.perf_counter()
-            solve = solve_job(jobs[index])
+            solve = solve_job(job)
             self.harness_time_s[index] = time.perf_counter() - start
             yield index, solve
 

@@ -153,7 +153,7 @@ def refused_solve(job: Job) -> Solve | None:
     return None
 
 
-SOLVER_CACHE_SIZE = 256  # prepared solvers kept per process (least recently used dropped)
+SOLVER_CACHE_SIZE = 512  # prepared solvers kept per process (least recently used dropped)
 
 
 class SolverCache:

@@ -60,7 +60,8 @@ def test_a_structure_is_prepared_once_and_queried_for_every_problem_and_restart(
     assert all(s.row["restarts"] == RESTARTS for s in solves)
     assert {s.row["solver_split"] for s in solves} == {PREPARED}
     built = [s.row["prepare_time_s"] > 0 for s in solves]
-    first = [grouped_order(jobs).index(i) % PROBLEMS_PER_ROBOT == 0 for i in range(len(jobs))]
+    robots = [job.problem.robot.name for job in jobs]
+    first = [robots.index(robot) == i for i, robot in enumerate(robots)]
     assert built == first  # only the first job of each structure built its solver
 
 
