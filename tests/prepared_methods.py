@@ -76,16 +76,21 @@ class CountsPrepares(Method):
 
 class CountsBegins(Method):
     """A per-solve method (no ``prepare_structure``): logs ``begin`` in ``prepare`` and
-    ``solve`` in ``solve``."""
+    ``solve<n>`` in ``solve``, n counting the solves of this instance."""
 
     name = "test_counts_begins"
     parameters = {"log": Parameter("", "file of the events")}
+
+    def __init__(self, **overrides: object) -> None:
+        super().__init__(**overrides)
+        self.solves = 0
 
     def prepare(self, problem: Problem) -> None:
         log_event(self.params["log"], "begin", problem)
 
     def solve(self, problem: Problem) -> Result:
-        log_event(self.params["log"], "solve", problem)
+        self.solves += 1
+        log_event(self.params["log"], f"solve{self.solves}", problem)
         return _unchanged(problem)
 
 

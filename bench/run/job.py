@@ -138,10 +138,10 @@ def _hashable(value: Any) -> Any:
 def solver_key(job: Job) -> SolverKey:
     """Which prepared solver answers ``job``: its method, every parameter value, and the
     :func:`~ikbench.methods.framework.prepared.structure_key` of its problem (the start
-    does not matter)."""
+    does not matter), and whether the suite keeps traces."""
     variant = job.variant
     params = tuple(sorted((k, _hashable(v)) for k, v in variant.params.items()))
-    return variant.name, params, structure_key(job.problem)
+    return variant.name, params, structure_key(job.problem), job.record_traces
 
 
 def grouped_order(jobs: Sequence[Job]) -> list[int]:

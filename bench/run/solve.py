@@ -32,7 +32,13 @@ from ikbench.bench.run.job import REPEAT_BELOW_S, Job, SolverKey, solver_key
 from ikbench.bench.run.rows import attempt_columns, build_row
 from ikbench.methods import UnknownMethodError, get_method_class, method_origin
 from ikbench.methods.framework.capabilities import capabilities_of
-from ikbench.methods.framework.prepared import PerSolve, PreparedSolver, prepare_solver
+from ikbench.methods.framework.prepared import (
+    PER_SOLVE,
+    PREPARED,
+    PerSolve,
+    PreparedSolver,
+    prepare_solver,
+)
 from ikbench.problems import Problem, Result, Status, evaluate
 from ikbench.problems.sampling import random_configuration
 
@@ -161,8 +167,10 @@ class SolverCache:
     used dropped beyond ``size`` (so that a long run's memory stays bounded).
 
     A solver is built (method instance, then
-    :func:`~ikbench.methods.framework.prepared.prepare_solver`) the first time a
-    key is asked for; a failing build is not kept (the next job tries again).
+    :func:`~ikbench.methods.framework.prepared.prepare_solver`, then its ``set_traces``
+    with the job's ``record_traces`` where it has one) the first time a key is asked for;
+    a failing build is not kept (the next job tries again), nor a ``per-solve`` one: a
+    method without ``prepare_structure`` gets a fresh instance for every solve, as before.
 
     Attributes:
         size: Solvers kept at most.
@@ -190,8 +198,14 @@ class SolverCache:
             return solver, 0.0
         start = time.perf_counter()
         solver = prepare_solver(job.variant.create(), job.problem_for_start)
+        set_traces = getattr(solver, "set_traces", None)
+        if callable(set_traces):
+            set_traces(job.record_traces)
         elapsed = time.perf_counter() - start
         self.built += 1
+        if getattr(solver, "split", PREPARED) == PER_SOLVE:  # a fresh instance per solve:
+            # a method without prepare_structure may keep state on self between calls
+            return solver, elapsed
         self._solvers[key] = solver
         if len(self._solvers) > self.size:
             self._solvers.popitem(last=False)

@@ -127,6 +127,13 @@ class CompiledSolver:
         trace = self.buffers.view(TRACE)
         self._trace = trace if self.traces else trace[:0].copy()
 
+    def set_traces(self, traces: bool) -> None:
+        """Keep (or not) the per-iteration energies in results; a change rebuilds the
+        buffers now, so that no later query pays for it."""
+        if traces != self.traces:
+            self.traces = traces
+            self._build(self._capacity)
+
     def solve(self, problem: Problem) -> Result:
         """Answer the query of ``problem``, a problem of the prepared structure.
 

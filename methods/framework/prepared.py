@@ -58,6 +58,10 @@ class PreparedSolver(Protocol):
 
     Attributes:
         split: :data:`PREPARED` or :data:`PER_SOLVE`.
+
+    A solver may also define ``set_traces(traces: bool)``: the harness calls it once, after
+    preparing, with whether the suite keeps per-iteration energies (``Result.
+    level_energy_trace``), so that a solver need not record what nobody reads.
     """
 
     split: str

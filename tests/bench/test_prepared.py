@@ -93,14 +93,15 @@ def test_the_timer_excludes_the_prepare_and_prepare_time_holds_it(
     assert second.row["wall_time_s"] < sleep_s / 3
 
 
-def test_a_per_solve_method_has_prepare_called_before_every_solve(
+def test_a_per_solve_method_is_a_fresh_instance_prepared_before_every_solve(
     problems: list[Problem], tmp_path: Path
 ) -> None:
     log = tmp_path / "log"
     jobs = _jobs(problems, f"test_counts_begins:log={log}", RESTARTS)
     solves = run_jobs(jobs, quiet=True)
     logged = [event for event, _, _ in events(log)]
-    assert logged == ["begin", "solve"] * (len(jobs) * (RESTARTS + 1))
+    # a fresh instance for every start (solve1 each time), prepare() before each solve
+    assert logged == ["begin", "solve1"] * (len(jobs) * (RESTARTS + 1))
     assert {s.row["solver_split"] for s in solves} == {PER_SOLVE}
     assert all(s.row["prepare_time_s"] >= 0 for s in solves)
 
@@ -117,7 +118,7 @@ def test_a_failing_prepare_structure_is_an_error_row_and_the_run_goes_on(
         assert "RuntimeError: no structure today" in solve.row["message"]
         assert solve.row["wall_time_s"] == 0.0 and solve.row["restarts"] == 0
     assert solves[2].row["status"] == Status.MAX_ITER  # the next method still runs
-    assert len(SOLVERS) == 1  # a failed build is not kept
+    assert len(SOLVERS) == 0  # a failed build is not kept, nor a per-solve method
 
 
 def test_rows_keep_the_job_order_while_jobs_run_grouped_by_structure(
@@ -139,7 +140,7 @@ def test_the_solver_cache_is_bounded_and_drops_the_least_recently_used(
     problems: list[Problem],
 ) -> None:
     cache = SolverCache(size=1)
-    panda, ur5 = _jobs([problems[0], problems[1]], "test_counts_begins")
+    panda, ur5 = _jobs([problems[0], problems[1]], "test_counts_prepares")
     assert panda.problem.robot.name != ur5.problem.robot.name
     assert cache.solver(panda, solver_key(panda))[1] > 0
     assert cache.solver(panda, solver_key(panda))[1] == 0.0
