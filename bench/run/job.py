@@ -18,7 +18,7 @@ from ikbench.methods.framework.prepared import structure_key
 from ikbench.problems import Problem
 
 SolveKey = tuple[str, str, str, str, str, str]
-SolverKey = tuple[str, tuple[tuple[str, Any], ...], Hashable]
+SolverKey = tuple[str, tuple[tuple[str, Any], ...], Hashable, bool]
 REPEAT_BELOW_S = 0.01  # timing repeats only for jobs faster than this
 
 

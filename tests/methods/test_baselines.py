@@ -168,7 +168,7 @@ def test_paper_tests_reach_v1_below_tolerance_with_defaults(method: str) -> None
 def test_dls_and_hqp_agree_without_joint_limits() -> None:
     """Same damped lexicographic least squares by two routes (projectors vs QP cascade)."""
     problem = paper_problems()[1]
-    dls = solve_job(Job(problem, parse_method_spec("dls_nullspace"))).result
-    hqp = solve_job(Job(problem, parse_method_spec("hqp"))).result
+    dls = solve_job(Job(problem, parse_method_spec("dls_nullspace"), record_traces=True)).result
+    hqp = solve_job(Job(problem, parse_method_spec("hqp"), record_traces=True)).result
     assert dls.iterations == hqp.iterations
     np.testing.assert_allclose(dls.level_energy_trace, hqp.level_energy_trace, rtol=1e-6)
