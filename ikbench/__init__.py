@@ -22,7 +22,7 @@ from ikbench.methods import (
     parse_method_spec,
 )
 from ikbench.methods.framework.driver import PluginDeprecationWarning
-from ikbench.methods.framework.solver_api import Solver, prepare
+from ikbench.methods.framework.solver_api import MethodNotApplicableError, Solver, prepare
 from ikbench.problems import (
     Problem,
     Result,
@@ -48,6 +48,7 @@ __all__ = (
     "FigureStyle",
     "Method",
     "MethodInfo",
+    "MethodNotApplicableError",
     "MethodVariant",
     "Parameter",
     "PluginDeprecationWarning",

@@ -167,8 +167,8 @@ class SolverCache:
     used dropped beyond ``size`` (so that a long run's memory stays bounded).
 
     A solver is built (method instance, then
-    :func:`~ikbench.methods.framework.prepared.prepare_solver`, then its ``set_traces``
-    with the job's ``record_traces`` where it has one) the first time a key is asked for;
+    :func:`~ikbench.methods.framework.prepared.prepare_solver` with the job's
+    ``record_traces``) the first time a key is asked for;
     a failing build is not kept (the next job tries again), nor a ``per-solve`` one: a
     method without ``prepare_structure`` gets a fresh instance for every solve, as before.
 
@@ -197,10 +197,9 @@ class SolverCache:
             self._solvers.move_to_end(key)
             return solver, 0.0
         start = time.perf_counter()
-        solver = prepare_solver(job.variant.create(), job.problem_for_start)
-        set_traces = getattr(solver, "set_traces", None)
-        if callable(set_traces):
-            set_traces(job.record_traces)
+        solver = prepare_solver(
+            job.variant.create(), job.problem_for_start, traces=job.record_traces
+        )
         elapsed = time.perf_counter() - start
         self.built += 1
         if getattr(solver, "split", PREPARED) == PER_SOLVE:  # a fresh instance per solve:

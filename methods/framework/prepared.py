@@ -90,13 +90,18 @@ class PerSolve:
         return self.method.solve(problem)
 
 
-def prepare_solver(method: Any, problem: Problem) -> PreparedSolver:
+def prepare_solver(method: Any, problem: Problem, *, traces: bool = True) -> PreparedSolver:
     """``method`` prepared for the structure of ``problem``: its ``prepare_structure`` when it
-    has one, else :class:`PerSolve`."""
+    has one, else :class:`PerSolve`; ``traces`` is passed to the solver's ``set_traces``
+    where it has one (whether results keep ``level_energy_trace``)."""
     prepare_structure = getattr(method, "prepare_structure", None)
-    if callable(prepare_structure):
-        return prepare_structure(problem)
-    return PerSolve(method)
+    if not callable(prepare_structure):
+        return PerSolve(method)
+    solver = prepare_structure(problem)
+    set_traces = getattr(solver, "set_traces", None)
+    if callable(set_traces):
+        set_traces(traces)
+    return solver
 
 
 def solver_split(method_cls: Any) -> str:

@@ -20,14 +20,20 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ikbench.methods.framework.capabilities import capabilities_of
 from ikbench.methods.framework.compiled import CompiledSolver
 from ikbench.methods.framework.prepared import prepare_solver
-from ikbench.methods.framework.registry import parse_method_spec
+from ikbench.methods.framework.registry import get_method_class, parse_method_spec
 from ikbench.problems import Problem, Result, Robot, StoppingRule, Target, get_robot, spring_rules
-from ikbench.problems.exceptions import ProblemDefinitionError
+from ikbench.problems.exceptions import IkBenchError, ProblemDefinitionError
 
 # A target of a query: a position (3,), or (position, rotation 3 x 3 or None).
 TargetPose = Any
+
+
+class MethodNotApplicableError(IkBenchError, ValueError):
+    """The method cannot take the prepared structure (outside its declared capabilities:
+    the harness's ``not_applicable``)."""
 
 
 class Solver:
@@ -46,6 +52,11 @@ class Solver:
         self._kf = [t.kf for t in problem.targets]
         self._km = [t.km for t in problem.targets]
         self._nq = problem.robot.nq
+
+    @property
+    def split(self) -> str:
+        """``prepared`` (set up once) or ``per-solve`` (the method's whole solve per call)."""
+        return str(getattr(self.prepared, "split", ""))
 
     def solve(self, targets: Sequence[TargetPose], q0: Any, max_iter: int | None = None) -> Result:
         """Solve for the desired poses ``targets`` (one per prepared frame, in order) from q0.
@@ -139,6 +150,8 @@ def prepare(
 
     Raises:
         ProblemDefinitionError: a field is wrong (an unknown frame, lengths that differ).
+        MethodNotApplicableError: the method cannot take these targets on this robot (as
+            the harness's ``not_applicable``: e.g. a single-frame solver given two frames).
         KeyError or ValueError: an unknown method or robot, or a bad parameter.
     """
     robot = get_robot(robot) if isinstance(robot, str) else robot
@@ -172,7 +185,6 @@ def prepare(
         damping=damping,  # type: ignore[arg-type]  # None: Eq. 38
     )
     variant = parse_method_spec(method)
-    prepared = prepare_solver(variant.create(), problem)
-    if isinstance(prepared, CompiledSolver):
-        prepared.traces = traces
-    return Solver(problem, prepared)
+    if refusal := capabilities_of(get_method_class(variant.name)).refusal(problem):
+        raise MethodNotApplicableError(f"method {method!r} on robot {robot.name!r} {refusal}")
+    return Solver(problem, prepare_solver(variant.create(), problem, traces=traces))

@@ -67,3 +67,19 @@ def test_bad_preparations_name_what_is_wrong() -> None:
         ikbench.prepare("spring_zeta", "panda", frames=["panda_hand_tcp"], levels=[0, 1])
     with pytest.raises(KeyError, match="no_such_method"):
         ikbench.prepare("no_such_method", "panda", frames=["panda_hand_tcp"])
+
+
+def test_a_structure_outside_the_methods_capabilities_is_refused_when_prepared() -> None:
+    frames = ["panda_hand_tcp", "panda_link4"]
+    with pytest.raises(ikbench.MethodNotApplicableError, match=r"rtb_lm.*frame"):
+        ikbench.prepare("rtb_lm", "panda", frames=frames)
+    assert ikbench.prepare("spring_zeta", "panda", frames=frames).split == "prepared"
+    assert ikbench.prepare("rtb_lm", "panda", frames=frames[:1]).split == "per-solve"
+
+
+def test_traces_asked_for_when_prepared_are_kept(pose_problems) -> None:
+    problem = pose_problems[0]
+    target = problem.targets[0]
+    solver = ikbench.prepare("spring_zeta", "panda", frames=[target.frame], traces=True)
+    result = solver.solve([(target.position, target.rotation)], problem.q0)
+    assert result.level_energy_trace.shape == (result.iterations + 1, 1)
