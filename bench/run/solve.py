@@ -266,7 +266,11 @@ def solve_start(job: Job, key: SolverKey | None = None) -> Solve:
     solver (:data:`SOLVERS`), timed around ``solver.solve`` alone; exceptions are recorded,
     never raised. A problem outside the method's capabilities is a ``not_applicable`` row,
     not a solve. The row's ``prepare_time_s`` and ``solver_split`` say what was set up."""
-    timed = _timed_solve(job, solver_key(job) if key is None else key)
+    return _judged(job, _timed_solve(job, solver_key(job) if key is None else key))
+
+
+def _judged(job: Job, timed: Timed) -> Solve:
+    """The Solve of one timed start (:func:`solve_start`)."""
     if isinstance(timed.outcome, Solve):
         return timed.outcome
     solve = judge_outcome(job, timed.outcome, timed.wall_time_s)
@@ -343,18 +347,47 @@ def _starts(job: Job, count: int | None = None) -> list[Solve]:
     return solves
 
 
+def _single_start(job: Job) -> tuple[Solve, list[float]]:
+    """The one start of a job without restarts and its timing runs (s). The timing runs of
+    a quick solve (:data:`REPEAT_BELOW_S`) follow the first one back to back, before it is
+    judged, as ``timeit`` repeats a statement: the solver is asked the same query again
+    while it is warm, as a user's loop asks its next one, instead of after the evaluator and
+    the row builder have run through the caches (measured: a spring_zeta Panda query takes
+    a median 51 us cold after the harness's work, 38 us warm). The first, cold, run is one
+    of them (the row's median and spread)."""
+    key = solver_key(job)
+    timed = _timed_solve(job, key)
+    times = [timed.wall_time_s]
+    quick = job.attempts.repeat > 1 and timed.wall_time_s < REPEAT_BELOW_S
+    if quick and not isinstance(timed.outcome, Solve):
+        times += [
+            _timed_solve(job, key, check_refusal=False).wall_time_s
+            for _ in range(job.attempts.repeat - 1)
+        ]
+    solve = _judged(job, timed)
+    if quick and len(times) == 1:  # refused or not prepared: as a job with restarts
+        times += [
+            run[0] for run in (_time_again(job, [solve]) for _ in range(job.attempts.repeat - 1))
+        ]
+    return solve, times
+
+
 def solve_job(job: Job) -> Solve:
     """The whole job: solve ``job`` as its :class:`Attempts` say (every start, every timing
     run). The row is the verified start's (else the best one's), with the job's totals:
     ``wall_time_s`` and ``iterations`` over every start, ``restarts``,
     ``time_to_success_s`` (solve time until the verified start ended), and, for timing
     repeats, the median over the runs and their spread."""
-    first = _starts(job)
-    if not job.attempts.restarting and job.attempts.repeat <= 1:
-        return first[0]
-    runs = [[s.result.wall_time_s for s in first]]
-    if job.attempts.repeat > 1 and sum(runs[0]) < REPEAT_BELOW_S:
-        runs += [_time_again(job, first) for _ in range(job.attempts.repeat - 1)]
+    if job.attempts.restarting:
+        first = _starts(job)
+        runs = [[s.result.wall_time_s for s in first]]
+        if job.attempts.repeat > 1 and sum(runs[0]) < REPEAT_BELOW_S:
+            runs += [_time_again(job, first) for _ in range(job.attempts.repeat - 1)]
+    elif job.attempts.repeat <= 1:
+        return solve_start(job)
+    else:
+        solve, times = _single_start(job)
+        first, runs = [solve], [[t] for t in times]
     best = _best(first)
     totals = [sum(run) for run in runs]
     success = (

@@ -217,3 +217,33 @@ def test_variant_columns_tell_apart_values_that_compare_equal() -> None:
     for one, other in pairs:
         assert _values_key(one) != _values_key(other)
     assert _values_key({"a": [1], "b": 2.0}) == _values_key({"b": 2.0, "a": [1]})
+
+
+def test_the_timing_runs_of_a_quick_job_follow_its_first_query_before_it_is_judged(
+    problems: list[Problem], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import ikbench.bench.run.solve as solve_module
+    from prepared_methods import log_event
+
+    log = tmp_path / "log"
+    judge = solve_module.judge_outcome
+
+    def logged_judge(job: Job, outcome: object, wall_time_s: float) -> object:
+        log_event(str(log), "judge", job.problem)
+        return judge(job, outcome, wall_time_s)
+
+    monkeypatch.setattr(solve_module, "judge_outcome", logged_judge)
+    variant = parse_method_spec(f"test_counts_prepares:log={log}")
+    plain = [Job(p, variant, "pose", attempts=Attempts(repeat=3)) for p in problems[:2]]
+    solves = run_jobs(plain, quiet=True)
+    sequence = [event for event, _, _ in events(log) if event != "prepare"]
+    assert sequence == ["query", "query", "query", "judge"] * len(plain)
+    assert all(s.row["timing_runs"] == 3 for s in solves)
+    log.unlink()
+    restarting = [Job(problems[0], variant, "pose", attempts=Attempts(restarts=1, repeat=2))]
+    (solve,) = run_jobs(restarting, quiet=True)
+    sequence = [event for event, _, _ in events(log) if event != "prepare"]
+    # a start's verdict decides whether the next one runs: each is judged first, and the
+    # timing run asks every start again afterwards
+    assert sequence == ["query", "judge", "query", "judge", "query", "query"]
+    assert solve.row["timing_runs"] == 2
