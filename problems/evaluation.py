@@ -84,6 +84,7 @@ class LimitCheck:
         self.wrap = bounds.q_index[bounds.wrap]
         self.wrap_lower = bounds.lower[bounds.wrap]
         self.lower, self.upper = robot.lower_limits, robot.upper_limits
+        self._bounds = list(zip(self.lower.tolist(), self.upper.tolist(), strict=True))
 
     def violation(self, q: np.ndarray) -> float:
         """Largest excursion of q beyond a limit (rad or length unit), wrapping joints
@@ -92,8 +93,12 @@ class LimitCheck:
             q = q.copy()
             lower = self.wrap_lower
             q[self.wrap] = lower + np.mod(q[self.wrap] - lower, 2 * math.pi)
-        excess = np.maximum(self.lower - q, q - self.upper)
-        return float(max(0.0, excess.max())) if excess.size else 0.0
+        # the same differences as numpy's, in Python floats: a few numpy calls cost more
+        # than the robot's joints
+        excess = 0.0
+        for (low, high), value in zip(self._bounds, q.tolist(), strict=True):
+            excess = max(excess, low - value, value - high)
+        return excess
 
 
 class StructureEvaluator:
@@ -108,6 +113,7 @@ class StructureEvaluator:
         self.stack = TaskStack(problem)
         self.limits = LimitCheck(problem.robot)
         self.lock = threading.Lock()
+        self._vector_space = problem.robot.is_vector_space
         starts = np.array(self.stack.row_start, dtype=np.intp)
         self._position_rows = starts[:, None] + np.arange(3)
         # an orientation-free target reads three times the zero appended after the m rows
@@ -115,6 +121,7 @@ class StructureEvaluator:
         self._orientation_rows = np.where(
             has_orientation[:, None], starts[:, None] + np.arange(3, 6), self.stack.n_rows
         )
+        self._magnitude = np.zeros(self.stack.n_rows + 1)  # |e|, then that zero
 
     def evaluate(self, problem: Problem, q: np.ndarray) -> Evaluation:
         """Evaluate finite ``q`` (shape (nq,)) against ``problem``, a problem of this
@@ -126,8 +133,9 @@ class StructureEvaluator:
         position, orientation_rad = stack.target_errors()
         converged = stack.stopping_met(level_energy)
         violation = self.limits.violation(q)
-        magnitude = np.abs(stack.e)
-        padded = np.append(magnitude, 0.0)
+        padded = self._magnitude
+        np.abs(stack.e, out=padded[:-1])
+        step = q - problem.q0 if self._vector_space else problem.robot.difference(problem.q0, q)
         return Evaluation(
             finite=True,
             converged=bool(converged) and violation <= LIMIT_TOLERANCE,
@@ -135,8 +143,8 @@ class StructureEvaluator:
             target_position_error=position,
             target_orientation_error_deg=np.degrees(orientation_rad),
             limit_violation=violation,
-            q_distance=float(np.linalg.norm(problem.robot.difference(problem.q0, q))),
-            target_position_axis_error=magnitude[self._position_rows].max(axis=1),
+            q_distance=math.sqrt(step.dot(step)),  # np.linalg.norm's own sum, without its cost
+            target_position_axis_error=padded[self._position_rows].max(axis=1),
             target_orientation_axis_error_rad=padded[self._orientation_rows].max(axis=1),
         )
 
@@ -181,7 +189,7 @@ def evaluate(problem: Problem, q: np.ndarray, *, prepared: bool = True) -> Evalu
             (:func:`_evaluate_fresh`: the same values, bit for bit, slower).
     """
     q = np.asarray(q, dtype=float)
-    if q.shape != (problem.robot.nq,) or not np.all(np.isfinite(q)):
+    if q.shape != (problem.robot.nq,) or not all(map(math.isfinite, q.tolist())):
         return _not_finite(problem)
     if not prepared:
         return _evaluate_fresh(problem, q)

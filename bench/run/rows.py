@@ -198,64 +198,128 @@ def row_layout(problem: Problem) -> RowLayout:
     return layout
 
 
+@dataclass(frozen=True)
+class ProblemColumns:
+    """What the rows of one problem in one suite share, whichever method solves it: the
+    columns before the method's (:attr:`head`), each level's reference energy and its
+    source, each target's desired position (mm); built once per problem object and suite
+    in each process (:func:`problem_columns`)."""
+
+    head: dict[str, Any]
+    references: tuple[tuple[float, str, float | None], ...]  # (energy_ref, source, ref)
+    target_mm: tuple[np.ndarray, ...]
+
+    @classmethod
+    def of(cls, problem: Problem, suite: str, layout: RowLayout) -> ProblemColumns:
+        """The columns of ``problem`` in ``suite`` (empty: its family)."""
+        rule, mm = problem.stopping, layout.mm
+        head = {
+            "problem_id": problem.id,
+            "problem_hash": problem.content_hash(),
+            "suite": suite or problem.family,
+            "family": problem.family,
+            **layout.robot_columns,
+            "tags": tuple(str(tag) for tag in problem.tags),
+            "seed": problem.seed if problem.seed is not None else "",
+            "stop_energy_tol": _nan_if_none(rule.energy_tol),
+            "stop_position_tol_mm": _nan_if_none(rule.position_tol, mm),
+            "stop_orientation_tol_deg": _nan_if_none(rule.orientation_tol_deg),
+            "stop_levels": tuple(int(level) for level in rule.levels),
+            "max_iter": problem.max_iter,
+        }
+        references = problem.reference_level_energy or (None,) * problem.n_levels
+        return cls(
+            head,
+            tuple(
+                (_nan_if_none(reference), "" if reference is None else KNOWN_SOURCE, reference)
+                for reference in references
+            ),
+            tuple(
+                _frozen(vector("t{i}_target_mm", np.asarray(t.position) * mm))
+                for t in problem.targets
+            ),
+        )
+
+
+def _frozen(values: np.ndarray) -> np.ndarray:
+    """``values`` made read-only: the rows of every method on a problem share the array."""
+    values.flags.writeable = False
+    return values
+
+
+_PROBLEMS: weakref.WeakKeyDictionary[Problem, dict[str, ProblemColumns]] = (
+    weakref.WeakKeyDictionary()
+)
+_STARTS: weakref.WeakKeyDictionary[Problem, np.ndarray] = weakref.WeakKeyDictionary()
+
+
+def problem_columns(job: Job, layout: RowLayout) -> ProblemColumns:
+    """This process's :class:`ProblemColumns` of the job's problem and suite (kept while
+    the problem object lives: the jobs of every method on one problem share them)."""
+    by_suite = _PROBLEMS.setdefault(job.problem, {})
+    columns = by_suite.get(job.suite)
+    if columns is None:
+        columns = by_suite[job.suite] = ProblemColumns.of(job.problem, job.suite, layout)
+    return columns
+
+
+def start_column(problem: Problem) -> np.ndarray:
+    """``q0_rad`` of a start's problem (kept while the problem object lives)."""
+    q0 = _STARTS.get(problem)
+    if q0 is None:
+        q0 = _STARTS[problem] = _frozen(vector("q0_rad", problem.q0))
+    return q0
+
+
 def build_row(
     job: Job, result: Result, evaluation: Evaluation, wall_time_s: float, status: str
 ) -> dict[str, Any]:
     """The row of one solve. Lengths are converted to mm, angles to degrees."""
-    problem, variant = job.problem, job.variant
+    problem = job.problem
     layout = row_layout(problem)
+    shared = problem_columns(job, layout)
     mm = layout.mm
     iterations = int(result.iterations)
-    rule = problem.stopping
-    method = variant_columns(variant)
+    method = variant_columns(job.variant)
+    converged = bool(evaluation.converged)
     row: dict[str, Any] = {
-        "problem_id": problem.id,
-        "problem_hash": problem.content_hash(),
-        "suite": job.suite or problem.family,
-        "family": problem.family,
-        **layout.robot_columns,
-        "tags": tuple(str(tag) for tag in problem.tags),
-        "seed": problem.seed if problem.seed is not None else "",
-        "stop_energy_tol": _nan_if_none(rule.energy_tol),
-        "stop_position_tol_mm": _nan_if_none(rule.position_tol, mm),
-        "stop_orientation_tol_deg": _nan_if_none(rule.orientation_tol_deg),
-        "stop_levels": tuple(int(level) for level in rule.levels),
-        "max_iter": problem.max_iter,
+        **shared.head,
         **method.identity,
         "status": status,
         "method_status": str(result.status),
-        "verified": bool(evaluation.converged),
+        "verified": converged,
         **_tolerance_checks(layout, evaluation),
         "message": result.message,
         "iterations": iterations,
         "wall_time_s": wall_time_s,
         "time_per_iter_s": wall_time_s / iterations if iterations > 0 else math.nan,
         "prepare_time_s": math.nan,  # set by the solve (bench/run/solve.py)
-        **attempt_columns(job, 0, wall_time_s if evaluation.converged else math.nan, [wall_time_s]),
+        **attempt_columns(job, 0, wall_time_s if converged else math.nan, [wall_time_s]),
         "limit_violation": evaluation.limit_violation,
         "q_dist_rad": evaluation.q_distance,
         "negative_gap": False,  # set by the reference pass (bench/run/reference_pass.py)
     }
-    references = problem.reference_level_energy or (None,) * problem.n_levels
     position_error = evaluation.target_position_error
     orientation_error = evaluation.target_orientation_error_deg
+    level_energy = evaluation.level_energy.tolist()
     for level, names in enumerate(layout.level_names):
         targets = layout.level_targets[level]
-        energy = float(evaluation.level_energy[level])
-        reference = references[level]
+        energy = level_energy[level]
+        reference_column, source, reference = shared.references[level]
         row[names[0]] = energy
         row[names[1]] = float(position_error[targets].max()) * mm if targets.size else math.nan
         row[names[2]] = float(orientation_error[targets].max()) if targets.size else math.nan
-        row[names[3]] = _nan_if_none(reference)
+        row[names[3]] = reference_column
         row[names[4]] = math.nan if reference is None else energy - reference
-        row[names[5]] = "" if reference is None else KNOWN_SOURCE
-    for i, (target, names) in enumerate(zip(problem.targets, layout.target_names, strict=True)):
+        row[names[5]] = source
+    position_errors, orientation_errors = position_error.tolist(), orientation_error.tolist()
+    for i, names in enumerate(layout.target_names):
         row[names[0]] = layout.target_frames[i]
-        row[names[1]] = vector("t{i}_target_mm", np.asarray(target.position) * mm)
+        row[names[1]] = shared.target_mm[i]
         row[names[2]] = layout.target_levels[i]
-        row[names[3]] = float(position_error[i]) * mm
-        row[names[4]] = float(orientation_error[i]) if layout.has_orientation[i] else math.nan
-    row["q0_rad"] = vector("q0_rad", job.problem_for_start.q0)
+        row[names[3]] = position_errors[i] * mm
+        row[names[4]] = orientation_errors[i] if layout.has_orientation[i] else math.nan
+    row["q0_rad"] = start_column(job.problem_for_start)
     row["q_final_rad"] = vector("q_final_rad", result.q)
     if job.record_traces:
         row |= _traces(job, result)
@@ -293,7 +357,11 @@ VARIANTS_KEPT = 4096  # variants' columns kept per process (all forgotten beyond
 def variant_columns(variant: MethodVariant) -> VariantColumns:
     """This process's :class:`VariantColumns` of ``variant``, kept by its method class
     (a method registered again under the same name is a new key) and parameter values;
-    made afresh every time for a method this process does not know."""
+    made afresh every time for a method this process does not know. The variant object
+    last asked for is remembered too (the jobs of a run share their variant objects)."""
+    last = _LAST_VARIANT.get("variant")
+    if last is not None and last[0] is variant and last[1] is _registered_class(variant):
+        return last[2]
     try:
         method_class = get_method_class(variant.name)
     except UnknownMethodError:
@@ -304,7 +372,19 @@ def variant_columns(variant: MethodVariant) -> VariantColumns:
         if len(_VARIANTS) >= VARIANTS_KEPT:
             _VARIANTS.clear()
         columns = _VARIANTS[key] = VariantColumns.of(variant)
+    _LAST_VARIANT["variant"] = (variant, method_class, columns)
     return columns
+
+
+_LAST_VARIANT: dict[str, tuple[MethodVariant, type, VariantColumns]] = {}
+
+
+def _registered_class(variant: MethodVariant) -> type | None:
+    """The class registered under the variant's name now (None: none)."""
+    try:
+        return get_method_class(variant.name)
+    except UnknownMethodError:
+        return None
 
 
 def declared_split(variant: MethodVariant) -> str:
