@@ -85,7 +85,7 @@ def measure_overhead(
         start = time.perf_counter()
         for index, solve in executor.solves(jobs):
             before = time.perf_counter()
-            store.append(solve.row)
+            store.append(solve.row, solve.encoded)
             harness[index] = executor.harness_time_s[index] + time.perf_counter() - before
             # a job timed again (--repeat) ran its solve timing_runs times: all method time
             method[index] = float(solve.row["wall_time_s"]) * int(solve.row.get("timing_runs", 1))

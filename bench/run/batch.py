@@ -133,7 +133,7 @@ def run_jobs(
     with progress_bar(len(jobs), quiet=quiet, description=description) as bar:
         for index, solve in executor.solves(jobs):
             if store is not None:
-                store.append(solve.row)
+                store.append(solve.row, solve.encoded)
             solves[index] = solve
             not_converged += solve.row["status"] != Status.CONVERGED
             failed += solve.row["status"] in FAILED_STATUSES

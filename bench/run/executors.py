@@ -74,11 +74,17 @@ class SerialExecutor:
         self.harness_time_s: dict[int, float] = {}
 
     def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
-        """The solves in job order (the store gets them in the plan's order, and a crash
-        keeps exactly the jobs before it); this process's solver cache
+        """The solves grouped by method variant and structure
+        (:func:`~ikbench.bench.run.job.grouped_order`, as a worker process runs them), each
+        yielded as it finishes (the store gets every finished one; ``results.csv`` is in
+        job order). This process's solver cache
         (:data:`~ikbench.bench.run.solve.SOLVERS`, larger than the method variants times
-        structures of any one suite) prepares each method variant and structure once."""
-        for index, job in enumerate(jobs):
+        structures of any one suite) prepares each method variant and structure once, and
+        a solver answers its queries one after the other, as in a user's loop, instead of
+        taking turns with every other method on each problem (which measured a spring_zeta
+        Panda query at 51 us instead of 42, and the harness at twice its time per solve)."""
+        for index in grouped_order(jobs):
+            job = jobs[index]
             start = time.perf_counter()
             solve = solve_job(job)
             self.harness_time_s[index] = time.perf_counter() - start
@@ -117,7 +123,7 @@ class ProcessExecutor:
     def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
         for index, row, elapsed in self.pool.imap_unordered(jobs):
             self.harness_time_s[index] = elapsed
-            yield index, Solve.from_row(jobs[index], row)
+            yield index, Solve.from_row(jobs[index], row, self.pool.encoded.pop(index, None))
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
         """``fn(item)`` for each item, in ``workers`` processes (no time limit)."""

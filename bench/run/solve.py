@@ -17,6 +17,7 @@ timer, as before (its time is added to ``prepare_time_s``). The timer wraps
 from __future__ import annotations
 
 import math
+import statistics
 import time
 import traceback
 from collections import OrderedDict
@@ -45,14 +46,16 @@ from ikbench.problems.sampling import random_configuration
 
 @dataclass
 class Solve:
-    """One finished solve: the job, the method's result and the row (with the verdict)."""
+    """One finished solve: the job, the method's result and the row (with the verdict),
+    and the row's store line when a worker process encoded it (None: not encoded yet)."""
 
     job: Job
     result: Result
     row: dict[str, Any]
+    encoded: bytes | None = None
 
     @classmethod
-    def from_row(cls, job: Job, row: Mapping[str, Any]) -> Solve:
+    def from_row(cls, job: Job, row: Mapping[str, Any], encoded: bytes | None = None) -> Solve:
         """The Solve of ``job`` whose row was made elsewhere (a worker, a resumed store);
         its result is rebuilt from the row (no trace, no info)."""
         result = Result(
@@ -62,7 +65,7 @@ class Solve:
             message=str(row.get("message") or ""),
             wall_time_s=float(row["wall_time_s"]),
         )
-        return cls(job, result, dict(row))
+        return cls(job, result, dict(row), encoded)
 
 
 def describe_method(job: Job) -> str:
@@ -347,6 +350,15 @@ def _starts(job: Job, count: int | None = None) -> list[Solve]:
     return solves
 
 
+def _median(values: list[float]) -> float:
+    """``np.median`` of a few floats, the same value (the middle one, or the mean of the
+    middle two), without numpy's cost for a short list (about 20 us a call); NaN if any is
+    NaN."""
+    if any(math.isnan(v) for v in values):
+        return math.nan
+    return float(statistics.median(values))
+
+
 def _single_start(job: Job) -> tuple[Solve, list[float]]:
     """The one start of a job without restarts and its timing runs (s). The timing runs of
     a quick solve (:data:`REPEAT_BELOW_S`) follow the first one back to back, before it is
@@ -394,12 +406,12 @@ def solve_job(job: Job) -> Solve:
         [sum(run[: first.index(best) + 1]) for run in runs] if best.row["verified"] else [math.nan]
     )
     iterations = sum(s.result.iterations for s in first)
-    wall = float(np.median(totals))
+    wall = _median(totals)
     best.row.update(
         iterations=iterations,
         prepare_time_s=sum(float(s.row["prepare_time_s"]) for s in first),
         wall_time_s=wall,
         time_per_iter_s=wall / iterations if iterations > 0 else math.nan,
-        **attempt_columns(job, len(first) - 1, float(np.median(success)), totals),
+        **attempt_columns(job, len(first) - 1, _median(success), totals),
     )
     return best

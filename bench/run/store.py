@@ -9,7 +9,12 @@ user-facing file, is written from the same rows at the end of a run and on inter
 
 A row holds its values as :mod:`ikbench.bench.schema` declares them: vectors (numpy arrays)
 and lists (tuples) are JSON arrays in the file and are typed back on reading
-(:func:`typed_row`; an older store's space-separated text too).
+(:func:`typed_row`; an older store's space-separated text too). Rows are encoded with
+orjson (:func:`encode_row`: about 3 us a row, against 33 us for the standard library's
+``json``, which spent most of a solve's harness time formatting floats). JSON has no NaN
+or infinity: NaN is written as ``null`` (a row holds no None), an infinity as the text
+``"Infinity"`` or ``"-Infinity"``, and both are read back as floats; an older store's
+``NaN`` / ``Infinity`` literals are read as before.
 
 After the reference pass (:mod:`ikbench.bench.run.reference_pass`), the store is rewritten
 once (atomically) with the rows' reference columns and one *reference record* per problem
@@ -33,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import orjson
 
 from ikbench.bench import schema
 from ikbench.bench.results import parse_vector
@@ -49,7 +55,8 @@ class StoreError(IkBenchError):
 
 
 def _plain(value: Any) -> Any:
-    """JSON fallback for numpy scalars and arrays."""
+    """JSON fallback for what orjson does not encode itself (numpy scalars and arrays of
+    other kinds or layouts)."""
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, np.ndarray):
@@ -57,10 +64,70 @@ def _plain(value: Any) -> Any:
     return str(value)
 
 
+_ORJSON = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_APPEND_NEWLINE
+_INFINITIES = {math.inf: "Infinity", -math.inf: "-Infinity"}
+
+
+def _is_infinite(value: Any) -> bool:
+    """Whether ``value`` is an infinite float or a float array holding one."""
+    kind = value.__class__
+    if kind is float or kind is np.float64:
+        return value in _INFINITIES
+    if kind is np.ndarray and value.dtype.kind == "f" and value.size:
+        if value.size <= 64:  # a few Python comparisons cost less than a numpy call
+            return any(map(math.isinf, value.ravel().tolist()))
+        return bool(np.isinf(value).any())
+    return False
+
+
+def _has_infinity(row: Mapping[str, Any]) -> bool:
+    """Whether a value of ``row`` is infinite (:func:`_is_infinite`), the scalars compared
+    in one pass (a call per value would cost more than the encoding)."""
+    values = row.values()
+    floats = [v for v in values if v.__class__ is float or v.__class__ is np.float64]
+    if math.inf in floats or -math.inf in floats:
+        return True
+    return any(_is_infinite(v) for v in values if v.__class__ is np.ndarray)
+
+
+def _infinities_marked(row: Mapping[str, Any]) -> Mapping[str, Any]:
+    """``row``, or a copy with its infinities as text (orjson would write them as null,
+    which reads back as NaN): a scalar as ``"Infinity"`` / ``"-Infinity"``, a vector as a
+    list with those texts (and None for NaN)."""
+    if not _has_infinity(row):
+        return row
+    marked = dict(row)
+    for name, value in row.items():
+        if not _is_infinite(value):
+            continue
+        if isinstance(value, np.ndarray):
+            values = value.ravel().tolist()
+            marked[name] = [_INFINITIES.get(v, None if math.isnan(v) else v) for v in values]
+        else:
+            marked[name] = _INFINITIES[value]
+    return marked
+
+
+def encode_row(row: Mapping[str, Any]) -> bytes:
+    """One line of the store: ``row`` as JSON, newline-terminated (NaN as ``null``,
+    infinities as text; a value orjson refuses, e.g. an int beyond 64 bits, falls back to
+    the standard library's encoder)."""
+    marked = _infinities_marked(row)
+    try:
+        return orjson.dumps(marked, default=_plain, option=_ORJSON)
+    except TypeError:  # orjson.JSONEncodeError
+        return (json.dumps(dict(marked), default=_plain) + "\n").encode()
+
+
 def _typed(name: str, value: Any) -> Any:
     """A stored value as a row holds it (:mod:`ikbench.bench.schema`): JSON arrays (and an
-    older store's space-separated text) as numpy arrays or tuples."""
+    older store's space-separated text) as numpy arrays or tuples, ``null`` as NaN and the
+    texts of infinities in a float column as floats."""
+    if value is None:
+        return math.nan
     dtype = schema.dtype_of(name)
+    if dtype == "float" and isinstance(value, str):
+        return float(value)
     if dtype in ("vector", "int_vector"):
         values = parse_vector(value) if isinstance(value, str) else np.asarray(value, dtype=float)
         return values.astype(int) if dtype == "int_vector" else values
@@ -144,7 +211,7 @@ class ResultStore:
             self.rows = [row for row in self.rows if row.get("status") != "error"]
         self._sync_interval = sync_interval_s
         self._write()  # drops a truncated last line; empties the file for a fresh run
-        self._file = self.path.open("a", encoding="utf-8")
+        self._file = self.path.open("ab")
         self._last_sync = time.monotonic()
 
     @staticmethod
@@ -158,13 +225,14 @@ class ResultStore:
     def _write(self) -> None:
         """The file from :attr:`rows` and :attr:`references`, replaced atomically (a kill
         leaves the old file or the new one, never a mix)."""
-        lines = [json.dumps(row, default=_plain) for row in self.rows]
-        lines += [
-            json.dumps({RECORD_KEY: record}, default=_plain) for record in self.references.values()
+        lines = [encode_row(row) for row in self.rows]
+        lines += [  # a record nests its values: the standard library keeps its NaN
+            (json.dumps({RECORD_KEY: record}, default=_plain) + "\n").encode()
+            for record in self.references.values()
         ]
         temporary = self.path.with_name(f".{self.path.name}.tmp")
-        with temporary.open("w", encoding="utf-8") as file:
-            file.write("".join(line + "\n" for line in lines))
+        with temporary.open("wb") as file:
+            file.write(b"".join(lines))
             file.flush()
             os.fsync(file.fileno())
         os.replace(temporary, self.path)
@@ -188,12 +256,13 @@ class ResultStore:
         self.references.update((_record_key(record), dict(record)) for record in references)
         self._file.close()
         self._write()
-        self._file = self.path.open("a", encoding="utf-8")
+        self._file = self.path.open("ab")
         self._last_sync = time.monotonic()
 
-    def append(self, row: Mapping[str, Any]) -> None:
-        """Append one row and flush it to the OS (fsync at most every sync interval)."""
-        self._file.write(json.dumps(dict(row), default=_plain) + "\n")
+    def append(self, row: Mapping[str, Any], encoded: bytes | None = None) -> None:
+        """Append one row and flush it to the OS (fsync at most every sync interval);
+        ``encoded``: its line as :func:`encode_row` made it (in a worker process)."""
+        self._file.write(encode_row(row) if encoded is None else encoded)
         self._file.flush()
         self.rows.append(dict(row))
         if time.monotonic() - self._last_sync >= self._sync_interval:

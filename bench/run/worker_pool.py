@@ -4,8 +4,12 @@ Each worker is a :mod:`multiprocessing` process that receives jobs over a pipe, 
 with :func:`ikbench.bench.run.solve.solve_job` (which times the solve alone) and sends its row
 back; it is sent the next job of its group before it finishes the current one
 (:data:`IN_FLIGHT`), so that it does not wait for the parent between solves.
-A robot (its Pinocchio model, most of a job's bytes) crosses the pipe once per worker
-(:class:`MessageEncoder`); each worker keeps its prepared solvers
+A worker forked by the pool inherits the jobs, and is sent a job's index alone; a worker
+started otherwise (``spawn``) is sent the job, its robot (its Pinocchio model, most of a
+job's bytes) crossing the pipe once per worker (:class:`MessageEncoder`). A worker sends
+back the row and its line of the store, encoded there (:func:`~ikbench.bench.run.store.encode_row`),
+so that the parent, which shares the cores with the workers, only writes it. The workers
+start together and the pool waits for all of them once. Each worker keeps its prepared solvers
 (:data:`ikbench.bench.run.solve.SOLVERS`) and is given the jobs of one method variant and
 structure while there are some (:class:`PendingJobs`), so that it prepares each once.
 A worker runs its jobs in the order it was sent them, so the parent always knows which
@@ -48,6 +52,7 @@ import numpy as np
 from ikbench.bench.processes import Parent, start_child
 from ikbench.bench.run.job import Job, SolverKey, solver_key
 from ikbench.bench.run.solve import SOLVERS, solve_job, unfinished
+from ikbench.bench.run.store import encode_row
 from ikbench.methods import load_plugins, register_method, registered_methods
 from ikbench.methods.framework.warmup import ensure_warm
 from ikbench.problems import Robot, Status
@@ -194,9 +199,12 @@ READY = "ready"  # a worker's first message: set up, kernels loaded
 START_TIMEOUT_S = 120.0  # the longest wait for a new worker's READY
 
 
-def _worker_main(conn: Connection, setup: WorkerSetup, parent: Parent) -> None:
+def _worker_main(
+    conn: Connection, setup: WorkerSetup, parent: Parent, jobs: Sequence[Job] | None = None
+) -> None:
     """Worker loop: set up, send :data:`READY`, then receive (index, job) (as
-    :class:`MessageEncoder` writes it) and send (index, row); ``None`` stops it."""
+    :class:`MessageEncoder` writes it; ``job`` None: ``jobs[index]``, the jobs a forked
+    worker inherited) and send (index, row, the row's store line); ``None`` stops it."""
     start_child(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     SOLVERS.clear()  # a forked worker prepares its own solvers (its prepare times are its own)
@@ -211,7 +219,8 @@ def _worker_main(conn: Connection, setup: WorkerSetup, parent: Parent) -> None:
         if message is None:
             return
         index, job = message
-        conn.send_bytes(dumps((index, solve_job(job).row)))
+        row = solve_job(job if job is not None else jobs[index]).row  # type: ignore[index]
+        conn.send_bytes(dumps((index, row, encode_row(row))))
 
 
 def _await_ready(conn: Connection) -> None:
@@ -240,6 +249,7 @@ class _Worker:
     started: float = 0.0
     group: SolverKey | None = None  # the solver key of its last job
     encoder: MessageEncoder = field(default_factory=MessageEncoder)
+    inherited: bool = False  # forked with the jobs: a job is sent as its index alone
 
     @property
     def index(self) -> int | None:
@@ -253,8 +263,8 @@ class _Worker:
 
     def has_robot_of(self, job: Job) -> bool:
         """Whether the worker received ``job``'s robot already (its message is then small:
-        a robot goes in full once per worker, :class:`MessageEncoder`)."""
-        return job.problem.robot.__reduce__()[1][1] in self.encoder.sent
+        a robot goes in full once per worker, :class:`MessageEncoder`), or has every job."""
+        return self.inherited or job.problem.robot.__reduce__()[1][1] in self.encoder.sent
 
 
 class PendingJobs:
@@ -340,19 +350,31 @@ class WorkerPool:
         self.setup = setup or WorkerSetup.from_parent()
         self._pool: list[_Worker] = []
         self._retried: dict[int, str] = {}  # job index -> how its first worker died
+        self._jobs: Sequence[Job] | None = None  # what a forked worker inherits
+        self.encoded: dict[int, bytes] = {}  # job index -> its row's store line, from a worker
 
     def _start_worker(self) -> _Worker:
-        parent, child = self._context.Pipe()
-        process = self._context.Process(
-            target=_worker_main,
-            args=(child, self.setup, Parent.here()),
-            daemon=True,
-            name="ikbench-worker",
-        )
-        process.start()
-        child.close()
-        _await_ready(parent)
-        return _Worker(process, parent)
+        return self._start_workers(1)[0]
+
+    def _start_workers(self, count: int) -> list[_Worker]:
+        """``count`` new workers, started together and then awaited (their set-up runs in
+        parallel). A forked worker inherits the jobs, and is then sent indices only."""
+        forked = self._context.get_start_method() == "fork" and self._jobs is not None
+        started = []
+        for _ in range(count):
+            parent, child = self._context.Pipe()
+            process = self._context.Process(
+                target=_worker_main,
+                args=(child, self.setup, Parent.here(), self._jobs if forked else None),
+                daemon=True,
+                name="ikbench-worker",
+            )
+            process.start()
+            child.close()
+            started.append(_Worker(process, parent, inherited=forked))
+        for worker in started:
+            _await_ready(worker.conn)
+        return started
 
     def _stop(self, worker: _Worker, *, kill: bool) -> None:
         if kill:
@@ -378,9 +400,10 @@ class WorkerPool:
         """(job index, row, harness seconds from dispatch to row) per job, as they finish."""
         pending = PendingJobs(jobs)
         remaining = len(jobs)
-        self._retried = {}
+        self._retried, self._jobs = {}, jobs
+        self.encoded = {}
         try:
-            self._pool = [self._start_worker() for _ in range(min(self.workers, len(jobs)))]
+            self._pool = self._start_workers(min(self.workers, len(jobs)))
             for worker in self._pool:
                 self._dispatch(worker, pending)
             while remaining:
@@ -388,6 +411,7 @@ class WorkerPool:
                     remaining -= 1
                     yield finished
         finally:
+            self._jobs = None
             self.close()
 
     def _dispatch(self, worker: _Worker, pending: PendingJobs) -> None:
@@ -414,7 +438,8 @@ class WorkerPool:
     @staticmethod
     def _send(worker: _Worker, index: int, job: Job) -> None:
         worker.queue.append((index, job))
-        worker.conn.send_bytes(worker.encoder.encode((index, job)))
+        message = (index, None) if worker.inherited else (index, job)
+        worker.conn.send_bytes(worker.encoder.encode(message))
 
     def _timeout(self) -> float | None:
         if self.time_limit_s is None:
@@ -484,7 +509,7 @@ class WorkerPool:
         assert job is not None and worker.index is not None
         if worker.conn in ready:
             try:
-                index, row = worker.conn.recv()
+                index, row, line = worker.conn.recv()
             except (EOFError, OSError):
                 pass  # died while sending: treated as a crash below
             else:
@@ -493,6 +518,8 @@ class WorkerPool:
                 if worker.index in self._retried:
                     note = f"run again after its worker died ({self._retried[worker.index]})"
                     row["message"] = f"{row['message']}; {note}" if row["message"] else note
+                else:  # the row as the worker encoded it (the parent then need not)
+                    self.encoded[index] = line
                 return row, True
         elif worker.process.sentinel not in ready:
             if self.time_limit_s is not None and elapsed >= self.time_limit_s:

@@ -206,5 +206,10 @@ def test_a_serial_solve_that_exits_the_process_keeps_every_finished_row(tmp_path
     ran = subprocess.run(command, env=ENV, capture_output=True)
     assert ran.returncode == 3  # os._exit(3) in the method ended ikbench itself
     rows = read_rows(tmp_path / STORE_NAME)
-    assert [(r["problem_id"], r["method"]) for r in rows] == [("paper/test1", "spring_zeta")]
-    assert json.loads(json.dumps(rows[0]))["status"] == "converged"
+    # a serial run goes method variant by structure (grouped order): spring_zeta's group
+    # of the paper robot ran, and each of its rows is kept; the crash kept none of its own
+    solved = [(r["problem_id"], r["method"]) for r in rows]
+    assert ("paper/test1", "spring_zeta") in solved and len(set(solved)) == len(solved)
+    assert {method for _, method in solved} == {"spring_zeta"}
+    statuses = {row["problem_id"]: json.loads(json.dumps(row))["status"] for row in rows}
+    assert statuses["paper/test1"] == "converged" and "error" not in statuses.values()

@@ -66,6 +66,11 @@ def test_results_jsonl_holds_the_columns_and_values_of_results_csv(paper_run):
     assert columns == set(from_csv.columns)
     assert {f"energy_ref_l{level}" for level in (0, 1)} <= columns
     from_store = results_frame([typed_row(row) for row in rows])[list(from_csv.columns)]
+    # the store is in the order the solves finished (grouped by method), the CSV in job order
+    key = ["suite", "problem_id", "method_label"]
+    assert not from_csv.duplicated(key).any()
+    in_order = from_store.set_index(key).loc[pd.MultiIndex.from_frame(from_csv[key])]
+    from_store = in_order.reset_index()[list(from_csv.columns)]
     pd.testing.assert_frame_equal(untimed(from_store), untimed(from_csv))
     assert {record["problem_id"] for record in records} == {p.id for p in paper_problems()}
 

@@ -222,8 +222,9 @@ def test_variant_columns_tell_apart_values_that_compare_equal() -> None:
 def test_the_timing_runs_of_a_quick_job_follow_its_first_query_before_it_is_judged(
     problems: list[Problem], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import ikbench.bench.run.solve as solve_module
     from prepared_methods import log_event
+
+    import ikbench.bench.run.solve as solve_module
 
     log = tmp_path / "log"
     judge = solve_module.judge_outcome

@@ -393,6 +393,42 @@ def test_store_ignores_a_truncated_last_line_and_refuses_a_missing_store(tmp_pat
         read_rows(path)
 
 
+def test_the_store_gives_back_nan_infinities_and_numpy_values_as_the_row_held_them(
+    tmp_path: Path,
+) -> None:
+    import numpy as np
+
+    row = {
+        "problem_id": "p/0",
+        "message": "Infinity",  # a text column keeps its text
+        "verified": np.bool_(True),
+        "iterations": np.int64(7),
+        "wall_time_s": np.float64(1e-5),
+        "energy_l0": math.nan,
+        "energy_l1": math.inf,
+        "energy_gap_l0": -math.inf,
+        "tags": ("pose", "panda"),
+        "stop_levels": (0, 1),
+        "q0_rad": np.array([0.0, -1.5708, 1e-300]),
+        "q_final_rad": np.array([math.nan, math.inf, -math.inf, 0.1]),
+        "trace_energy_l0": np.array([2.0, 1.0])[::-1],  # not contiguous: the fallback
+        "environment": {"numpy": "2.4.6"},
+    }
+    with ResultStore(tmp_path) as store:
+        store.append(row)
+    (back,) = ResultStore(tmp_path, resume=True).rows
+    assert set(back) == set(row)
+    for name, value in row.items():
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(back[name], value)  # NaN where NaN, each infinity
+        elif isinstance(value, float) and math.isnan(value):
+            assert isinstance(back[name], float) and math.isnan(back[name])
+        else:
+            assert back[name] == value
+    assert back["energy_l1"] == math.inf and back["energy_gap_l0"] == -math.inf
+    assert json.loads((tmp_path / STORE_NAME).read_text())["energy_l0"] is None
+
+
 @pytest.mark.parametrize(
     ("options", "message"),
     [
