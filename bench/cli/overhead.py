@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from ikbench.bench.cli.options import add_selection_arguments, selection_of
 from ikbench.bench.measure.overhead import (
@@ -14,10 +14,12 @@ from ikbench.bench.measure.overhead import (
     format_overhead_table,
     measure_overhead,
 )
+from ikbench.bench.processes import fork_context, process_pool
 from ikbench.bench.run.executors import Executor, SerialExecutor, make_executor
-from ikbench.bench.run.job import Attempts
+from ikbench.bench.run.job import Attempts, Job
 from ikbench.bench.run.pipeline import plan
 from ikbench.bench.run.plan import Selection
+from ikbench.bench.run.rows import warm_variant_columns
 from ikbench.bench.run.solve import SOLVERS
 from ikbench.problems.exceptions import IkBenchError
 
@@ -59,13 +61,39 @@ def _progress(quiet: bool) -> Callable[[str], None]:
     return lambda line: print(f"overhead: {line}", file=sys.stderr, flush=True)
 
 
+_SERIAL_JOBS: list[Job] = []  # what the forked serial measurement inherits
+
+
+def _serial_in_child(quiet: bool, description: str) -> OverheadFigure:
+    SOLVERS.clear()
+    return measure_overhead(_SERIAL_JOBS, SerialExecutor(), quiet=quiet, description=description)
+
+
+def serial_figure(jobs: Sequence[Job], *, quiet: bool, description: str) -> OverheadFigure:
+    """The serial executor's figure, measured in a process forked from this one (where
+    processes fork): it starts from the state each worker process starts from, with
+    nothing prepared and no per-process cache of this one's repeats (a foreign
+    environment's process, a peer's robot), so that the serial and the worker runs
+    compare like with like. Without ``fork``, here, with the prepared solvers dropped."""
+    if fork_context().get_start_method() != "fork":
+        SOLVERS.clear()
+        return measure_overhead(jobs, SerialExecutor(), quiet=quiet, description=description)
+    _SERIAL_JOBS[:] = jobs
+    warm_variant_columns({id(job.variant): job.variant for job in jobs}.values())  # as workers
+    try:
+        with process_pool(1) as pool:
+            return pool.submit(_serial_in_child, quiet, description).result()
+    finally:
+        _SERIAL_JOBS.clear()
+
+
 def main(args: argparse.Namespace) -> int:
     """Print the harness overhead and the run time, serial and with each ``--workers`` count.
 
     Executors are measured in turn, ``--repeat`` times; the repeat with the least elapsed
-    time of each is shown (the machine is shared and noisy). Every serial repeat starts
-    without prepared solvers, as each run and each fresh worker process does, so that the
-    elapsed times compare like with like. Without ``--suite``, a small
+    time of each is shown (the machine is shared and noisy). Every serial repeat runs in a
+    process forked from this one, as each worker process is (:func:`serial_figure`), so
+    that the elapsed times compare like with like. Without ``--suite``, a small
     slice (:data:`DEFAULT_SUITE`, :data:`DEFAULT_COUNT` problems per robot). Progress on
     stderr unless ``--quiet``.
     """
@@ -82,11 +110,12 @@ def main(args: argparse.Namespace) -> int:
     for run in range(1, max(1, args.repeat) + 1):
         executors: list[Executor] = [SerialExecutor(), *(make_executor(workers=n) for n in counts)]
         for position, executor in enumerate(executors):
-            if executor.workers == 1 and executor.name == "serial":
-                SOLVERS.clear()  # prepares again, as every run's (and every worker's) first jobs
             name = f"{executor.name} ({executor.workers} worker{'s' * (executor.workers > 1)})"
             label = f"run {run}/{args.repeat}, {name}"
-            figure = measure_overhead(jobs, executor, quiet=args.quiet, description=label)
+            if executor.name == "serial":
+                figure = serial_figure(jobs, quiet=args.quiet, description=label)
+            else:
+                figure = measure_overhead(jobs, executor, quiet=args.quiet, description=label)
             say(f"{label}: {figure.elapsed_s:.1f} s")
             if position not in best or figure.elapsed_s < best[position].elapsed_s:
                 best[position] = figure

@@ -207,5 +207,6 @@ def _merge(
 def run(
     problems: Sequence[Problem], variants: Sequence[MethodVariant], *, quiet: bool = False
 ) -> list[Solve]:
-    """Every problem solved by every variant, in this process, in problem-major order."""
+    """Every problem solved by every variant, in this process; the solves in problem-major
+    order (they run grouped by variant and structure)."""
     return run_jobs([Job(p, v) for p in problems for v in variants], quiet=quiet)

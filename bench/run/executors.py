@@ -27,8 +27,8 @@ import numpy as np
 
 from ikbench.bench import processes
 from ikbench.bench.processes import PARENT_ENV, process_pool, usable_cores
-from ikbench.bench.run.job import Job, grouped_order
-from ikbench.bench.run.solve import Solve, solve_job, unfinished
+from ikbench.bench.run.job import Job, grouped_order, solver_key
+from ikbench.bench.run.solve import GROUP_JOBS, Solve, solve_group, solve_job, unfinished
 from ikbench.bench.run.worker_pool import WorkerPool, WorkerSetup
 from ikbench.problems import Status
 from ikbench.problems.exceptions import IkBenchError
@@ -64,6 +64,30 @@ def _process_map(fn: Callable[[Any], Any], items: Sequence[Any], workers: int) -
         yield from pool.map(fn, items)
 
 
+def solver_runs(jobs: Sequence[Job], order: Sequence[int]) -> Iterator[list[int]]:
+    """``order`` cut into runs of consecutive jobs without restarts of one solver key, at
+    most :data:`~ikbench.bench.run.solve.GROUP_JOBS` long; a job with restarts (whose next
+    start waits for the verdict on the last) is a run of its own."""
+    run: list[int] = []
+    run_key = None
+    for index in order:
+        job = jobs[index]
+        if job.attempts.restarting:
+            if run:
+                yield run
+            run, run_key = [], None
+            yield [index]
+            continue
+        key = solver_key(job)
+        if run and (key != run_key or len(run) >= GROUP_JOBS):
+            yield run
+            run = []
+        run_key = key
+        run.append(index)
+    if run:
+        yield run
+
+
 class SerialExecutor:
     """Solves in this process, one after the other (the reference for every other executor)."""
 
@@ -82,13 +106,22 @@ class SerialExecutor:
         structures of any one suite) prepares each method variant and structure once, and
         a solver answers its queries one after the other, as in a user's loop, instead of
         taking turns with every other method on each problem (which measured a spring_zeta
-        Panda query at 51 us instead of 42, and the harness at twice its time per solve)."""
-        for index in grouped_order(jobs):
-            job = jobs[index]
-            start = time.perf_counter()
-            solve = solve_job(job)
-            self.harness_time_s[index] = time.perf_counter() - start
-            yield index, solve
+        Panda query at 51 us instead of 42, and the harness at twice its time per solve).
+        Up to :data:`~ikbench.bench.run.solve.GROUP_JOBS` jobs without restarts of one
+        solver are timed before they are judged (:func:`~ikbench.bench.run.solve.solve_group`):
+        a crash (a solve that ends the process) loses those of its group."""
+        for run in solver_runs(jobs, grouped_order(jobs)):
+            if len(run) == 1:
+                start = time.perf_counter()
+                solve = solve_job(jobs[run[0]])
+                self.harness_time_s[run[0]] = time.perf_counter() - start
+                yield run[0], solve
+                continue
+            for index, (solve, seconds) in zip(
+                run, solve_group([jobs[i] for i in run]), strict=True
+            ):
+                self.harness_time_s[index] = seconds
+                yield index, solve
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
         """``fn(item)`` for each item, here."""

@@ -24,6 +24,13 @@ def _version(name: str) -> str:
     foreign = foreign_version(name)  # "<env>-env:<dist>": a method's own environment's
     if foreign is not None:
         return foreign
+    return _installed_version(name)
+
+
+@cache
+def _installed_version(name: str) -> str:
+    """The installed version of distribution ``name``, looked up once per process (each
+    lookup scans the installed distributions)."""
     try:
         return metadata.version(name)
     except metadata.PackageNotFoundError:

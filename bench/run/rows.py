@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import weakref
-from collections.abc import Hashable, Mapping
+from collections.abc import Hashable, Iterable, Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -377,6 +377,14 @@ def variant_columns(variant: MethodVariant) -> VariantColumns:
 
 
 _LAST_VARIANT: dict[str, tuple[MethodVariant, type, VariantColumns]] = {}
+
+
+def warm_variant_columns(variants: Iterable[MethodVariant]) -> None:
+    """Make the columns of ``variants`` now (their environment: the installed versions,
+    which take about a second to look up in a fresh process), so that the processes forked
+    after this inherit them instead of each looking them up again."""
+    for variant in variants:
+        variant_columns(variant)
 
 
 def _registered_class(variant: MethodVariant) -> type | None:

@@ -21,7 +21,7 @@ import statistics
 import time
 import traceback
 from collections import OrderedDict
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -110,28 +110,30 @@ def checked_result(job: Job, result: Any, wall_time_s: float) -> Solve:
     non-finite q keeps the method's status (the verdict is ``diverged``) and the message
     says so. Messages name the method and, for a plugin method, the plugin.
     """
-    who, nq = describe_method(job), job.problem.robot.nq
+    nq = job.problem.robot.nq
     if not isinstance(result, Result):
-        message = f"{who} returned {type(result).__name__}, not a Result"
+        message = f"{describe_method(job)} returned {type(result).__name__}, not a Result"
         return unfinished(job, Status.ERROR, message, wall_time_s)
     try:
         q = np.asarray(result.q, dtype=float) if result.q is not None else np.zeros(0)
     except (TypeError, ValueError) as exc:
-        message = f"{who} returned a q that is not numeric: {exc}"
+        message = f"{describe_method(job)} returned a q that is not numeric: {exc}"
         return unfinished(job, Status.ERROR, message, wall_time_s)
     if q.shape != (nq,):
-        message = f"{who} returned q of shape {q.shape}, expected ({nq},)"
+        message = f"{describe_method(job)} returned q of shape {q.shape}, expected ({nq},)"
         return unfinished(job, Status.ERROR, message, wall_time_s)
-    if np.isfinite(q).all() and not job.problem.robot.is_configuration(q):
-        message = f"{who} returned a q that is not a configuration (a (cos, sin) pair or a "
-        message += "quaternion without unit norm)"
+    finite = all(map(math.isfinite, q.tolist()))
+    if finite and not job.problem.robot.is_configuration(q):
+        message = f"{describe_method(job)} returned a q that is not a configuration (a "
+        message += "(cos, sin) pair or a quaternion without unit norm)"
         return unfinished(job, Status.ERROR, message, wall_time_s)
     if not isinstance(result.iterations, int | np.integer) or result.iterations < 0:
-        message = f"{who} returned iterations={result.iterations!r}, not an int >= 0"
+        message = f"{describe_method(job)} returned iterations={result.iterations!r}, "
+        message += "not an int >= 0"
         return unfinished(job, Status.ERROR, message, wall_time_s)
-    if not np.isfinite(q).all():
+    if not finite:
         bad = int(np.count_nonzero(~np.isfinite(q)))
-        note = f"{who} returned a non-finite q ({bad} of {q.size} entries)"
+        note = f"{describe_method(job)} returned a non-finite q ({bad} of {q.size} entries)"
         result.message = f"{result.message}; {note}" if result.message else note
     result.q = q
     return judge(job, result, wall_time_s)
@@ -359,29 +361,77 @@ def _median(values: list[float]) -> float:
     return float(statistics.median(values))
 
 
-def _single_start(job: Job) -> tuple[Solve, list[float]]:
-    """The one start of a job without restarts and its timing runs (s). The timing runs of
-    a quick solve (:data:`REPEAT_BELOW_S`) follow the first one back to back, before it is
-    judged, as ``timeit`` repeats a statement: the solver is asked the same query again
-    while it is warm, as a user's loop asks its next one, instead of after the evaluator and
-    the row builder have run through the caches (measured: a spring_zeta Panda query takes
-    a median 51 us cold after the harness's work, 38 us warm). The first, cold, run is one
-    of them (the row's median and spread)."""
-    key = solver_key(job)
+@dataclass
+class TimedJob:
+    """A job without restarts, timed but not judged yet: its query's :class:`Timed` and its
+    timing runs (s; the first is the query's own)."""
+
+    job: Job
+    timed: Timed
+    times: list[float]
+
+
+def time_single(job: Job, key: SolverKey | None = None) -> TimedJob:
+    """The query of a job without restarts, and its timing runs. The timing runs of a quick
+    solve (:data:`REPEAT_BELOW_S`) follow the first one back to back, before it is judged,
+    as ``timeit`` repeats a statement: the solver is asked the same query again while it is
+    warm, as a user's loop asks its next one, instead of after the evaluator and the row
+    builder have run through the caches (measured: a spring_zeta Panda query takes a median
+    51 us cold after the harness's work, 38 us warm). The first, cold, run is one of them
+    (the row's median and spread)."""
+    key = solver_key(job) if key is None else key
     timed = _timed_solve(job, key)
     times = [timed.wall_time_s]
-    quick = job.attempts.repeat > 1 and timed.wall_time_s < REPEAT_BELOW_S
-    if quick and not isinstance(timed.outcome, Solve):
+    if _quick(job, timed.wall_time_s) and not isinstance(timed.outcome, Solve):
         times += [
             _timed_solve(job, key, check_refusal=False).wall_time_s
             for _ in range(job.attempts.repeat - 1)
         ]
-    solve = _judged(job, timed)
-    if quick and len(times) == 1:  # refused or not prepared: as a job with restarts
+    return TimedJob(job, timed, times)
+
+
+def _quick(job: Job, wall_time_s: float) -> bool:
+    """Whether ``job`` is timed again (its repeat count, and below :data:`REPEAT_BELOW_S`)."""
+    return job.attempts.repeat > 1 and wall_time_s < REPEAT_BELOW_S
+
+
+def judge_single(timed: TimedJob) -> Solve:
+    """The Solve of a job :func:`time_single` timed: judged, with its timing columns."""
+    job, times = timed.job, list(timed.times)
+    solve = _judged(job, timed.timed)
+    if job.attempts.repeat <= 1:
+        return solve
+    if _quick(job, times[0]) and len(times) == 1:  # refused or not prepared: timed again
         times += [
             run[0] for run in (_time_again(job, [solve]) for _ in range(job.attempts.repeat - 1))
         ]
-    return solve, times
+    return _with_totals(job, [solve], [[t] for t in times])
+
+
+GROUP_JOBS = 32  # jobs of one solver timed one after the other before they are judged
+
+
+def solve_group(jobs: Sequence[Job]) -> list[tuple[Solve, float]]:
+    """Jobs without restarts of one method variant and structure (one
+    :func:`~ikbench.bench.run.job.solver_key`): every query timed first, one after the
+    other (:func:`time_single`), then every result judged (:func:`judge_single`), so that
+    the solver runs its loop and the evaluator and row builder theirs, each with its code
+    in the caches (measured on the Panda ``pose`` queries of spring_zeta: the harness about
+    a third less per solve than judging each query before the next). The same rows as
+    :func:`solve_job` one by one, in order, each with the harness seconds of its job (its
+    share of both passes)."""
+    key = solver_key(jobs[0]) if jobs else None
+    timed, seconds = [], []
+    for job in jobs:
+        begun = time.perf_counter()
+        timed.append(time_single(job, key))
+        seconds.append(time.perf_counter() - begun)
+    solves = []
+    for position, one in enumerate(timed):
+        begun = time.perf_counter()
+        solves.append(judge_single(one))
+        seconds[position] += time.perf_counter() - begun
+    return list(zip(solves, seconds, strict=True))
 
 
 def solve_job(job: Job) -> Solve:
@@ -390,16 +440,18 @@ def solve_job(job: Job) -> Solve:
     ``wall_time_s`` and ``iterations`` over every start, ``restarts``,
     ``time_to_success_s`` (solve time until the verified start ended), and, for timing
     repeats, the median over the runs and their spread."""
-    if job.attempts.restarting:
-        first = _starts(job)
-        runs = [[s.result.wall_time_s for s in first]]
-        if job.attempts.repeat > 1 and sum(runs[0]) < REPEAT_BELOW_S:
-            runs += [_time_again(job, first) for _ in range(job.attempts.repeat - 1)]
-    elif job.attempts.repeat <= 1:
-        return solve_start(job)
-    else:
-        solve, times = _single_start(job)
-        first, runs = [solve], [[t] for t in times]
+    if not job.attempts.restarting:
+        return judge_single(time_single(job))
+    first = _starts(job)
+    runs = [[s.result.wall_time_s for s in first]]
+    if job.attempts.repeat > 1 and sum(runs[0]) < REPEAT_BELOW_S:
+        runs += [_time_again(job, first) for _ in range(job.attempts.repeat - 1)]
+    return _with_totals(job, first, runs)
+
+
+def _with_totals(job: Job, first: list[Solve], runs: list[list[float]]) -> Solve:
+    """The row of the best of a job's starts, with the job's totals over its starts
+    (``first``) and its timing runs (``runs``: the starts' times, per run)."""
     best = _best(first)
     totals = [sum(run) for run in runs]
     success = (

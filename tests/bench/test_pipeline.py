@@ -15,7 +15,7 @@ import pytest
 from ikbench.bench import schema
 from ikbench.bench.cli import main
 from ikbench.bench.results import ENVIRONMENT, TIMING_COLUMNS, read_results, results_frame
-from ikbench.bench.run import executors, reference_pass
+from ikbench.bench.run import reference_pass, solve
 from ikbench.bench.run.pipeline import RunSettings, run_suite
 from ikbench.bench.run.plan import Selection
 from ikbench.bench.run.store import STORE_NAME, ResultStore, read_lines, typed_row
@@ -99,7 +99,7 @@ def _counting(monkeypatch, module: object, name: str) -> list[int]:
 
 @pytest.mark.slow
 def test_resuming_a_finished_run_solves_and_polishes_nothing(tmp_path, monkeypatch, capsys):
-    solves = _counting(monkeypatch, executors, "solve_job")
+    solves = _counting(monkeypatch, solve, "time_single")  # every start of a job, either path
     polishes = _counting(monkeypatch, reference_pass, "best_known")
     out = tmp_path / "run"
     args = ["run", "--suite", "paper", "--method", "spring_zeta", "--quiet", "--no-report"]

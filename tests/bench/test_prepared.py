@@ -219,7 +219,7 @@ def test_variant_columns_tell_apart_values_that_compare_equal() -> None:
     assert _values_key({"a": [1], "b": 2.0}) == _values_key({"b": 2.0, "a": [1]})
 
 
-def test_the_timing_runs_of_a_quick_job_follow_its_first_query_before_it_is_judged(
+def test_a_quick_job_is_timed_again_at_once_and_a_solvers_jobs_are_judged_after_its_queries(
     problems: list[Problem], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from prepared_methods import log_event
@@ -235,11 +235,18 @@ def test_the_timing_runs_of_a_quick_job_follow_its_first_query_before_it_is_judg
 
     monkeypatch.setattr(solve_module, "judge_outcome", logged_judge)
     variant = parse_method_spec(f"test_counts_prepares:log={log}")
-    plain = [Job(p, variant, "pose", attempts=Attempts(repeat=3)) for p in problems[:2]]
+    same_robot = problems[:: len(ROBOTS)]  # one structure
+    plain = [Job(p, variant, "pose", attempts=Attempts(repeat=3)) for p in same_robot]
     solves = run_jobs(plain, quiet=True)
     sequence = [event for event, _, _ in events(log) if event != "prepare"]
-    assert sequence == ["query", "query", "query", "judge"] * len(plain)
+    # one solver's jobs: each query and its timing runs, one job after the other, then the
+    # verdicts (solve_group); a job on its own: its runs, then its verdict
+    assert sequence == ["query"] * 3 * len(plain) + ["judge"] * len(plain)
     assert all(s.row["timing_runs"] == 3 for s in solves)
+    log.unlink()
+    (alone,) = run_jobs(plain[:1], quiet=True)
+    assert [event for event, _, _ in events(log)] == ["query"] * 3 + ["judge"]
+    assert alone.row["timing_runs"] == 3
     log.unlink()
     restarting = [Job(problems[0], variant, "pose", attempts=Attempts(restarts=1, repeat=2))]
     (solve,) = run_jobs(restarting, quiet=True)
@@ -248,3 +255,22 @@ def test_the_timing_runs_of_a_quick_job_follow_its_first_query_before_it_is_judg
     # timing run asks every start again afterwards
     assert sequence == ["query", "judge", "query", "judge", "query", "query"]
     assert solve.row["timing_runs"] == 2
+
+
+def test_solver_runs_cut_the_grouped_order_by_solver_and_keep_restarting_jobs_alone(
+    problems: list[Problem], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from ikbench.bench.run import executors
+
+    monkeypatch.setattr(executors, "GROUP_JOBS", 2)
+    plain = _jobs(problems, "spring_zeta") + _jobs(problems, "dls_nullspace")
+    restarting = _jobs(problems[:1], "spring_zeta", restarts=1)
+    jobs = plain + restarting
+    order = grouped_order(jobs)
+    runs = list(executors.solver_runs(jobs, order))
+    assert [i for run in runs for i in run] == order  # every job once, in grouped order
+    for run in runs:
+        assert len({solver_key(jobs[i]) for i in run}) == 1 and len(run) <= 2
+        assert len(run) == 1 or not any(jobs[i].attempts.restarting for i in run)
+    assert [len(jobs) - 1] in runs  # the restarting job alone
+    assert max(len(run) for run in runs) == 2  # 3 problems per robot: cut at GROUP_JOBS
