@@ -440,8 +440,10 @@ class WorkerPool:
     @staticmethod
     def _send(worker: _Worker, index: int, job: Job) -> None:
         worker.queue.append((index, job))
-        message = (index, None) if worker.inherited else (index, job)
-        worker.conn.send_bytes(worker.encoder.encode(message))
+        if worker.inherited:  # the index alone: no robot or array to look out for
+            worker.conn.send_bytes(pickle.dumps((index, None), protocol=pickle.HIGHEST_PROTOCOL))
+        else:
+            worker.conn.send_bytes(worker.encoder.encode((index, job)))
 
     def _timeout(self) -> float | None:
         if self.time_limit_s is None:

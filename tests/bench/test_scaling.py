@@ -107,6 +107,46 @@ def test_a_worker_death_blames_its_solve_not_the_jobs_waiting_in_its_pipe(
 
 
 @pytest.mark.slow
+def test_forked_workers_get_indices_and_spawned_ones_the_jobs_with_the_same_rows(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from ikbench.bench.run.store import encode_row
+
+    inherited: list[bool] = []
+    start = WorkerPool._start_workers
+
+    def noted(pool: WorkerPool, count: int) -> list:
+        workers = start(pool, count)
+        inherited.extend(worker.inherited for worker in workers)
+        return workers
+
+    monkeypatch.setattr(WorkerPool, "_start_workers", noted)
+
+    def untimed(row: dict) -> dict:
+        """The row's values as its store line holds them, timing columns left out."""
+        return {k: v for k, v in json.loads(encode_row(row)).items() if k not in TIMING}
+
+    problems = build_suite("pose", count=2, robots=["panda", "ur5"])
+    methods = ("spring_zeta", "rtb_lm")
+    jobs = [Job(p, parse_method_spec(m), "pose") for p in problems for m in methods]
+    rows = {}
+    for method in ("fork", "spawn"):
+        pool = WorkerPool(2, start_method=method)
+        rows[method] = {index: row for index, row, _ in pool.imap_unordered(jobs)}
+        assert sorted(pool.encoded) == list(range(len(jobs)))  # each line made by its worker
+        for index, row in rows[method].items():
+            line = {k: v for k, v in json.loads(pool.encoded[index]).items() if k not in TIMING}
+            assert line == untimed(row)
+    assert inherited == [True, True, False, False]  # forked: the jobs; spawned: none
+    assert {i: untimed(r) for i, r in rows["fork"].items()} == {
+        i: untimed(r) for i, r in rows["spawn"].items()
+    }
+
+
+TIMING = set(TIMING_COLUMNS)
+
+
+@pytest.mark.slow
 @pytest.mark.distributed
 def test_workers_and_dask_give_the_serial_rows(
     sample_jobs: list[Job], serial_frame: pd.DataFrame, dask_address: str
