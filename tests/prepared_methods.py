@@ -94,7 +94,38 @@ class CountsBegins(Method):
         return _unchanged(problem)
 
 
+class _BufferSolver:
+    """The prepared solver of :class:`ReusesBuffers`: one q array and one Result, both
+    handed back by every query (as a solver writing into its own buffers may)."""
+
+    split = PREPARED
+
+    def __init__(self, problem: Problem) -> None:
+        self.q = np.array(problem.q0, dtype=float)
+        self.result = Result(q=self.q, status=Status.MAX_ITER, iterations=1)
+
+    def solve(self, problem: Problem) -> Result:
+        self.q[:] = problem.q0
+        self.q[0] = problem.targets[0].position[0]  # a value of this query's own
+        self.result.iterations = 1 + int(1000 * abs(problem.targets[0].position[1]))
+        return self.result
+
+
+class ReusesBuffers(Method):
+    """Prepared once; every query returns the same Result holding the same q array, with
+    ``q[0]`` the first target's x and ``iterations`` from its y."""
+
+    name = "test_reuses_buffers"
+    parameters: dict = {}
+
+    def prepare_structure(self, problem: Problem) -> _BufferSolver:
+        return _BufferSolver(problem)
+
+    def solve(self, problem: Problem) -> Result:  # the harness never calls it
+        raise AssertionError("the harness asks the prepared solver")
+
+
 def register() -> None:
     """Register every method of this module (idempotent)."""
-    for cls in (CountsPrepares, CountsBegins):
+    for cls in (CountsPrepares, CountsBegins, ReusesBuffers):
         register_method(cls, origin="tests/prepared_methods.py")

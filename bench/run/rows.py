@@ -384,7 +384,10 @@ def warm_variant_columns(variants: Iterable[MethodVariant]) -> None:
     which take about a second to look up in a fresh process), so that the processes forked
     after this inherit them instead of each looking them up again."""
     for variant in variants:
-        variant_columns(variant)
+        try:
+            variant_columns(variant)
+        except Exception:  # a method's own hook failing: its rows say so, as before
+            continue
 
 
 def _registered_class(variant: MethodVariant) -> type | None:

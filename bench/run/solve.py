@@ -16,6 +16,7 @@ timer, as before (its time is added to ``prepare_time_s``). The timer wraps
 
 from __future__ import annotations
 
+import copy
 import math
 import statistics
 import time
@@ -381,6 +382,7 @@ def time_single(job: Job, key: SolverKey | None = None) -> TimedJob:
     (the row's median and spread)."""
     key = solver_key(job) if key is None else key
     timed = _timed_solve(job, key)
+    timed.outcome = _detached(timed.outcome)
     times = [timed.wall_time_s]
     if _quick(job, timed.wall_time_s) and not isinstance(timed.outcome, Solve):
         times += [
@@ -388,6 +390,26 @@ def time_single(job: Job, key: SolverKey | None = None) -> TimedJob:
             for _ in range(job.attempts.repeat - 1)
         ]
     return TimedJob(job, timed, times)
+
+
+def _detached(outcome: Any) -> Any:
+    """A Result that shares no array or object with its solver: a copy, with copies of its
+    q, trace and info (after the timer). A prepared solver may hand back its own buffers,
+    or the same Result every time; a group's results are judged after its later queries
+    (:func:`solve_group`), which would have overwritten them. Values that are not numeric
+    stay as they are, for :func:`checked_result` to report."""
+    if not isinstance(outcome, Result):
+        return outcome
+    detached = copy.copy(outcome)
+    for name in ("q", "level_energy_trace"):
+        value = getattr(outcome, name)
+        if isinstance(value, np.ndarray):
+            setattr(detached, name, value.copy())
+        elif isinstance(value, list):
+            setattr(detached, name, copy.deepcopy(value))
+    if isinstance(outcome.info, dict):
+        detached.info = dict(outcome.info)
+    return detached
 
 
 def _quick(job: Job, wall_time_s: float) -> bool:

@@ -274,3 +274,13 @@ def test_solver_runs_cut_the_grouped_order_by_solver_and_keep_restarting_jobs_al
         assert len(run) == 1 or not any(jobs[i].attempts.restarting for i in run)
     assert [len(jobs) - 1] in runs  # the restarting job alone
     assert max(len(run) for run in runs) == 2  # 3 problems per robot: cut at GROUP_JOBS
+
+
+def test_a_solver_that_hands_back_its_own_buffers_gets_each_querys_own_row() -> None:
+    same_robot = build_suite("pose", 6, robots=["panda"])  # one structure: one group
+    jobs = _jobs(list(same_robot), "test_reuses_buffers")
+    solves = run_jobs(jobs, quiet=True)  # timed as a group, then judged
+    for job, solve in zip(jobs, solves, strict=True):
+        x, y = job.problem.targets[0].position[:2]
+        assert solve.row["q_final_rad"][0] == pytest.approx(x, rel=1e-11)
+        assert solve.row["iterations"] == 1 + int(1000 * abs(y))
