@@ -83,8 +83,8 @@ class LimitCheck:
         bounds = robot.bounds
         self.wrap = bounds.q_index[bounds.wrap]
         self.wrap_lower = bounds.lower[bounds.wrap]
-        self.lower, self.upper = robot.lower_limits, robot.upper_limits
-        self._bounds = list(zip(self.lower.tolist(), self.upper.tolist(), strict=True))
+        limits = zip(robot.lower_limits.tolist(), robot.upper_limits.tolist(), strict=True)
+        self._bounds = list(limits)
 
     def violation(self, q: np.ndarray) -> float:
         """Largest excursion of q beyond a limit (rad or length unit), wrapping joints
@@ -113,7 +113,6 @@ class StructureEvaluator:
         self.stack = TaskStack(problem)
         self.limits = LimitCheck(problem.robot)
         self.lock = threading.Lock()
-        self._vector_space = problem.robot.is_vector_space
         starts = np.array(self.stack.row_start, dtype=np.intp)
         self._position_rows = starts[:, None] + np.arange(3)
         # an orientation-free target reads three times the zero appended after the m rows
@@ -135,7 +134,7 @@ class StructureEvaluator:
         violation = self.limits.violation(q)
         padded = self._magnitude
         np.abs(stack.e, out=padded[:-1])
-        step = q - problem.q0 if self._vector_space else problem.robot.difference(problem.q0, q)
+        step = problem.robot.difference(problem.q0, q)
         return Evaluation(
             finite=True,
             converged=bool(converged) and violation <= LIMIT_TOLERANCE,

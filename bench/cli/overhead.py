@@ -79,7 +79,7 @@ def serial_figure(jobs: Sequence[Job], *, quiet: bool, description: str) -> Over
         SOLVERS.clear()
         return measure_overhead(jobs, SerialExecutor(), quiet=quiet, description=description)
     _SERIAL_JOBS[:] = jobs
-    warm_variant_columns({id(job.variant): job.variant for job in jobs}.values())  # as workers
+    warm_variant_columns(jobs)  # as workers
     try:
         with process_pool(1) as pool:
             return pool.submit(_serial_in_child, quiet, description).result()

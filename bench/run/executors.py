@@ -65,20 +65,12 @@ def _process_map(fn: Callable[[Any], Any], items: Sequence[Any], workers: int) -
 
 
 def solver_runs(jobs: Sequence[Job], order: Sequence[int]) -> Iterator[list[int]]:
-    """``order`` cut into runs of consecutive jobs without restarts of one solver key, at
-    most :data:`~ikbench.bench.run.solve.GROUP_JOBS` long; a job with restarts (whose next
-    start waits for the verdict on the last) is a run of its own."""
+    """``order`` cut into runs of consecutive jobs of one solver key, at most
+    :data:`~ikbench.bench.run.solve.GROUP_JOBS` long."""
     run: list[int] = []
     run_key = None
     for index in order:
-        job = jobs[index]
-        if job.attempts.restarting:
-            if run:
-                yield run
-            run, run_key = [], None
-            yield [index]
-            continue
-        key = solver_key(job)
+        key = solver_key(jobs[index])
         if run and (key != run_key or len(run) >= GROUP_JOBS):
             yield run
             run = []
@@ -107,19 +99,12 @@ class SerialExecutor:
         a solver answers its queries one after the other, as in a user's loop, instead of
         taking turns with every other method on each problem (which measured a spring_zeta
         Panda query at 51 us instead of 42, and the harness at twice its time per solve).
-        Up to :data:`~ikbench.bench.run.solve.GROUP_JOBS` jobs without restarts of one
-        solver are timed before they are judged (:func:`~ikbench.bench.run.solve.solve_group`):
-        a crash (a solve that ends the process) loses those of its group."""
+        Up to :data:`~ikbench.bench.run.solve.GROUP_JOBS` jobs of one solver are timed
+        before they are judged (:func:`~ikbench.bench.run.solve.solve_group`): a crash (a
+        solve that ends the process) loses those of its group."""
         for run in solver_runs(jobs, grouped_order(jobs)):
-            if len(run) == 1:
-                start = time.perf_counter()
-                solve = solve_job(jobs[run[0]])
-                self.harness_time_s[run[0]] = time.perf_counter() - start
-                yield run[0], solve
-                continue
-            for index, (solve, seconds) in zip(
-                run, solve_group([jobs[i] for i in run]), strict=True
-            ):
+            solved = solve_group([jobs[i] for i in run])
+            for index, (solve, seconds) in zip(run, solved, strict=True):
                 self.harness_time_s[index] = seconds
                 yield index, solve
 

@@ -379,11 +379,11 @@ def variant_columns(variant: MethodVariant) -> VariantColumns:
 _LAST_VARIANT: dict[str, tuple[MethodVariant, type, VariantColumns]] = {}
 
 
-def warm_variant_columns(variants: Iterable[MethodVariant]) -> None:
-    """Make the columns of ``variants`` now (their environment: the installed versions,
-    which take about a second to look up in a fresh process), so that the processes forked
-    after this inherit them instead of each looking them up again."""
-    for variant in variants:
+def warm_variant_columns(jobs: Iterable[Job]) -> None:
+    """Make the columns of the jobs' method variants now (their environment: the installed
+    versions, which take about a second to look up in a fresh process), so that the
+    processes forked after this inherit them instead of each looking them up again."""
+    for variant in {id(job.variant): job.variant for job in jobs}.values():
         try:
             variant_columns(variant)
         except Exception:  # a method's own hook failing: its rows say so, as before

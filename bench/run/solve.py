@@ -434,24 +434,26 @@ GROUP_JOBS = 32  # jobs of one solver timed one after the other before they are 
 
 
 def solve_group(jobs: Sequence[Job]) -> list[tuple[Solve, float]]:
-    """Jobs without restarts of one method variant and structure (one
+    """Jobs of one method variant and structure (one
     :func:`~ikbench.bench.run.job.solver_key`): every query timed first, one after the
     other (:func:`time_single`), then every result judged (:func:`judge_single`), so that
     the solver runs its loop and the evaluator and row builder theirs, each with its code
     in the caches (measured on the Panda ``pose`` queries of spring_zeta: the harness about
-    a third less per solve than judging each query before the next). The same rows as
-    :func:`solve_job` one by one, in order, each with the harness seconds of its job (its
-    share of both passes)."""
+    a third less per solve than judging each query before the next). A job with restarts,
+    whose next start waits for the verdict on the last, is solved whole in the first pass.
+    The same rows as :func:`solve_job` one by one, in order, each with the harness seconds
+    of its job (its share of both passes)."""
     key = solver_key(jobs[0]) if jobs else None
-    timed, seconds = [], []
+    first: list[TimedJob | Solve] = []
+    seconds = []
     for job in jobs:
         begun = time.perf_counter()
-        timed.append(time_single(job, key))
+        first.append(solve_job(job) if job.attempts.restarting else time_single(job, key))
         seconds.append(time.perf_counter() - begun)
     solves = []
-    for position, one in enumerate(timed):
+    for position, done in enumerate(first):
         begun = time.perf_counter()
-        solves.append(judge_single(one))
+        solves.append(judge_single(done) if isinstance(done, TimedJob) else done)
         seconds[position] += time.perf_counter() - begun
     return list(zip(solves, seconds, strict=True))
 

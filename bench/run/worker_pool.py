@@ -403,7 +403,7 @@ class WorkerPool:
         remaining = len(jobs)
         self._retried, self._jobs = {}, jobs
         self.encoded = {}
-        warm_variant_columns({id(job.variant): job.variant for job in jobs}.values())
+        warm_variant_columns(jobs)
         try:
             self._pool = self._start_workers(min(self.workers, len(jobs)))
             for worker in self._pool:

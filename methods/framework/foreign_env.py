@@ -38,7 +38,6 @@ import threading
 import venv
 import weakref
 from dataclasses import dataclass
-from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 from typing import IO, Any
@@ -71,20 +70,9 @@ def environments_root() -> Path:
     """Where environments live: ``$IKBENCH_ENVIRONMENTS``, else ``environments`` in the user
     cache directory of ikbench. Not under ``$IKBENCH_CACHE``: that cache is disposable (the
     tests point it at a fresh folder), an environment is an installation."""
-    return Path(os.environ.get(ENVIRONMENTS_ENV) or _default_root(os.environ.get("HOME", "")))
-
-
-@lru_cache(maxsize=64)
-def _interpreter_path(name: str, root: str, home: str) -> str:
-    """:attr:`ForeignEnvironment.interpreter` of ``name`` under the root these values give."""
-    return str(ForeignEnvironment(name).interpreter)
-
-
-@lru_cache(maxsize=8)
-def _default_root(home: str) -> Path:
-    """The user cache's ``environments`` folder (platformdirs asked once per home: every
-    solve of a method in its own environment checks that it is there)."""
-    return Path(user_cache_dir("ikbench")) / "environments"
+    return Path(
+        os.environ.get(ENVIRONMENTS_ENV) or Path(user_cache_dir("ikbench")) / "environments"
+    )
 
 
 @dataclass(frozen=True)
@@ -133,11 +121,9 @@ class ForeignEnvironment:
         return f"ikbench env create {self.name}"
 
     def exists(self) -> bool:
-        """Whether its interpreter is there (created and not removed); asked before every
-        solve of its methods, so the path is made once per root."""
-        root = os.environ.get(ENVIRONMENTS_ENV, "")
-        interpreter = _interpreter_path(self.name, root, os.environ.get("HOME", ""))
-        return os.path.isfile(interpreter) and os.access(interpreter, os.X_OK)
+        """Whether its interpreter is there (created and not removed)."""
+        interpreter = self.interpreter  # made once: platformdirs is asked each time
+        return interpreter.is_file() and os.access(interpreter, os.X_OK)
 
     def missing_message(self) -> str:
         """What a method in a missing environment says (the command that creates it)."""

@@ -257,7 +257,7 @@ def test_a_quick_job_is_timed_again_at_once_and_a_solvers_jobs_are_judged_after_
     assert solve.row["timing_runs"] == 2
 
 
-def test_solver_runs_cut_the_grouped_order_by_solver_and_keep_restarting_jobs_alone(
+def test_solver_runs_cut_the_grouped_order_by_solver_and_group_size(
     problems: list[Problem], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from ikbench.bench.run import executors
@@ -271,9 +271,10 @@ def test_solver_runs_cut_the_grouped_order_by_solver_and_keep_restarting_jobs_al
     assert [i for run in runs for i in run] == order  # every job once, in grouped order
     for run in runs:
         assert len({solver_key(jobs[i]) for i in run}) == 1 and len(run) <= 2
-        assert len(run) == 1 or not any(jobs[i].attempts.restarting for i in run)
-    assert [len(jobs) - 1] in runs  # the restarting job alone
-    assert max(len(run) for run in runs) == 2  # 3 problems per robot: cut at GROUP_JOBS
+    assert max(len(run) for run in runs) == 2  # 4 Panda spring_zeta jobs: cut at GROUP_JOBS
+    solves = run_jobs(jobs, quiet=True)  # the restarting job solved whole within its group
+    assert solves[-1].row["max_restarts"] == 1 and solves[-1].job is restarting[0]
+    assert [s.row["problem_id"] for s in solves] == [j.problem.id for j in jobs]
 
 
 def test_a_solver_that_hands_back_its_own_buffers_gets_each_querys_own_row() -> None:
