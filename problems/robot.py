@@ -348,12 +348,14 @@ def estimate_reach(model: pin.Model, frames: Sequence[str] = ()) -> float:
 
     Sums, along the kinematic path to each frame, the lengths of the joint placements
     and of the frame placement; returns the largest sum. For a serial arm this is its
-    fully stretched length (the paper's L).
+    fully stretched length (the paper's L). A name several frames share (a URDF link and
+    the joint that carries it, e.g. example-robot-data's Unitree Z1) counts each of them.
     """
-    names = list(frames) or [f.name for f in model.frames]
+    wanted = set(frames)
     best = 0.0
-    for name in names:
-        frame = model.frames[model.getFrameId(name)]
+    for frame in model.frames:
+        if wanted and frame.name not in wanted:
+            continue
         length = norm3(frame.placement.translation)
         joint = frame.parentJoint
         while joint > 0:

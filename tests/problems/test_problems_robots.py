@@ -83,3 +83,24 @@ def test_multi_end_effector_robot_moves_both_hands_independently():
     pin.framesForwardKinematics(robot.model, data, q)
     assert np.allclose(data.oMf[robot.frame_id("left_rubber_hand")].translation, left)
     assert not np.allclose(data.oMf[robot.frame_id("right_rubber_hand")].translation, right)
+
+
+def test_a_urdf_whose_link_and_joint_share_a_name_loads_and_solves():
+    from ikbench.methods import parse_method_spec
+    from ikbench.problems import Problem, Robot, Target, evaluate, spring_rules
+    from ikbench.problems.robot import estimate_reach
+    from ikbench.problems.sampling import frame_poses, random_configuration
+
+    # example-robot-data's Unitree Z1 (not a shipped robot): a link and a joint are both
+    # "gripperStator", which pin.Model.getFrameId refuses without a frame type
+    robot = Robot.from_urdf(example_robot_urdf("z1_description/urdf/z1.urdf"), name="z1")
+    model = robot.model
+    assert sum(f.name == "gripperStator" for f in model.frames) > 1
+    assert robot.reach == estimate_reach(model, [f.name for f in model.frames]) > 0
+    q = random_configuration(robot, np.random.default_rng(0))
+    pose = frame_poses(robot, q)["gripperStator"]
+    rules = spring_rules(robot.reach)
+    target = Target("gripperStator", pose.translation, pose.rotation, rules.kf, rules.km, 0)
+    problem = Problem("z1/000", robot, (target,), q + 0.1, max_iter=300)
+    result = parse_method_spec("spring_zeta").create().solve(problem)
+    assert evaluate(problem, result.q).converged
