@@ -263,3 +263,16 @@ def test_tangent_map_and_step_match_mujoco_on_the_floating_base():
     np.testing.assert_allclose(
         mj.tangent_map(q) @ mj.step_to_pinocchio(q, small), small, atol=1e-13
     )
+
+
+def test_the_timing_median_is_numpys_to_the_bit() -> None:
+    import numpy as np
+
+    from ikbench.bench.run.solve import _median
+
+    rng = np.random.default_rng(5)
+    for size in range(1, 8):
+        for _ in range(500):
+            values = (rng.random(size) * 10.0 ** rng.integers(-8, 1, size)).tolist()
+            assert _median(values) == float(np.median(values)), values
+    assert math.isnan(_median([math.nan])) and math.isnan(_median([1.0, math.nan, 2.0]))
