@@ -35,6 +35,7 @@ outside the limits (a Rust panic); a q0 outside them is clipped into them first.
 
 from __future__ import annotations
 
+import math
 import os
 import weakref
 from collections.abc import Mapping
@@ -84,9 +85,8 @@ class BoundedCapabilities(Capabilities):
         if refusal:
             return refusal
         robot = problem.robot
-        if not (
-            np.all(np.isfinite(robot.lower_limits)) and np.all(np.isfinite(robot.upper_limits))
-        ):
+        limits = [*robot.lower_limits.tolist(), *robot.upper_limits.tolist()]
+        if not all(map(math.isfinite, limits)):  # asked before every solve: no numpy call
             return (
                 f"takes bounded joints only (no continuous joint, restarts within the limits); "
                 f"robot {robot.name!r} has unbounded ones"

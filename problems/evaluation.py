@@ -113,38 +113,29 @@ class StructureEvaluator:
         self.stack = TaskStack(problem)
         self.limits = LimitCheck(problem.robot)
         self.lock = threading.Lock()
-        starts = np.array(self.stack.row_start, dtype=np.intp)
-        self._position_rows = starts[:, None] + np.arange(3)
-        # an orientation-free target reads three times the zero appended after the m rows
-        has_orientation = np.array([t.has_orientation for t in problem.targets], dtype=bool)
-        self._orientation_rows = np.where(
-            has_orientation[:, None], starts[:, None] + np.arange(3, 6), self.stack.n_rows
-        )
-        self._magnitude = np.zeros(self.stack.n_rows + 1)  # |e|, then that zero
+        self._n_targets = len(problem.targets)
 
     def evaluate(self, problem: Problem, q: np.ndarray) -> Evaluation:
         """Evaluate finite ``q`` (shape (nq,)) against ``problem``, a problem of this
-        structure: one Pinocchio pass on the stack set to the problem's query."""
+        structure: one Pinocchio pass and one compiled call on the stack set to the
+        problem's query (:meth:`TaskStack.judge`)."""
         stack = self.stack
         stack.set_query(problem)
-        stack.update(q)
-        level_energy = stack.level_energy()
-        position, orientation_rad = stack.target_errors()
-        converged = stack.stopping_met(level_energy)
+        converged = stack.judge(q)
+        level_energy, position, orientation_rad, axes = stack.judged()
         violation = self.limits.violation(q)
-        padded = self._magnitude
-        np.abs(stack.e, out=padded[:-1])
         step = problem.robot.difference(problem.q0, q)
+        n = self._n_targets
         return Evaluation(
             finite=True,
-            converged=bool(converged) and violation <= LIMIT_TOLERANCE,
+            converged=converged and violation <= LIMIT_TOLERANCE,
             level_energy=level_energy,
             target_position_error=position,
             target_orientation_error_deg=np.degrees(orientation_rad),
             limit_violation=violation,
             q_distance=math.sqrt(step.dot(step)),  # np.linalg.norm's own sum, without its cost
-            target_position_axis_error=padded[self._position_rows].max(axis=1),
-            target_orientation_axis_error_rad=padded[self._orientation_rows].max(axis=1),
+            target_position_axis_error=axes[:n],
+            target_orientation_axis_error_rad=axes[n:],
         )
 
 

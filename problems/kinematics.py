@@ -41,7 +41,8 @@ from ikbench.problems.target import Target
 E, J, SPRING, PLACEMENT, DESIRED, FRAME_ROTATION = 0, 1, 2, 3, 4, 5
 LEVEL_ENERGY, POSITION_ERROR, ORIENTATION_ERROR, TOLERANCE, WORK = 6, 7, 8, 9, 10
 DIMS, PINOCCHIO, TARGET, COLUMNS, ROW_LEVEL, RULE_LEVEL = 11, 12, 13, 14, 15, 16
-N_SLOTS = 17
+AXIS_ERROR = 17  # per target the largest |position error| component, then |orientation| one
+N_SLOTS = 18
 # DIMS: rows m, joints nv, targets, levels, Pinocchio joints; TARGET: per target its first
 # row, rows (3 or 6), parent joint and whether the stopping rule applies to it.
 TARGET_FIELDS = 4
@@ -176,6 +177,28 @@ class TaskStack:
         self._energy[...] = level_energy
         return bool(stopping_met(self.floats, self.ints))
 
+    def judge(self, q: np.ndarray) -> bool:
+        """Everything the common evaluator reads, at ``q``, in one Pinocchio pass and one
+        compiled call (:func:`judge_stack`): what :meth:`update`, :meth:`level_energy`,
+        :meth:`target_errors` and :meth:`stopping_met` give, the same values, and the
+        largest error component per target (:meth:`judged`). Whether the stopping rule
+        holds."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        return bool(judge_stack(self.floats, self.ints))
+
+    def judged(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Copies of what :meth:`judge` computed: the level energies, the position error
+        norm (length unit) and orientation angle (rad) per target, and per target the
+        largest |component| of its position error (length unit), then of its angle-axis
+        orientation error (rad; 0 for a position-only target), shape (2 T,)."""
+        packed = self.packed
+        return (
+            packed.view(LEVEL_ENERGY).copy(),
+            packed.view(POSITION_ERROR).copy(),
+            packed.view(ORIENTATION_ERROR).copy(),
+            packed.view(AXIS_ERROR).copy(),
+        )
+
 
 _TEMPLATES: dict[int, tuple[Packed, list[int]]] = {}
 
@@ -225,6 +248,7 @@ def _build_template(
         (COLUMNS, np.array([f[2] for f in frames], dtype=np.int64).reshape(n_targets, nv)),
         (ROW_LEVEL, np.array([t.level for t in targets for _ in range(t.n_rows)])),
         (RULE_LEVEL, np.array([level in rule.levels for level in range(n_levels)])),
+        (AXIS_ERROR, np.zeros(2 * n_targets)),
     ]
     return Packed(N_SLOTS, segments), joints
 
@@ -363,3 +387,34 @@ def stopping_met(floats, ints):
         if not np.isnan(orientation_tol) and not orientation[t] <= orientation_tol:
             return False
     return True
+
+
+@jit
+def judge_stack(floats, ints):
+    """:func:`update_stack`, :func:`level_energies`, :func:`stopping_met` and
+    :func:`target_errors` in one call (the common evaluator's), and into AXIS_ERROR the
+    largest |component| of every target's position error, then of its orientation error (0
+    for a position-only target; NaN propagates, as numpy's ``max``). Whether the stopping
+    rule holds."""
+    update_stack(floats, ints)
+    level_energies(floats, ints)
+    met = stopping_met(floats, ints)
+    target_errors(floats, ints)
+    e, targets, axes = fseg(floats, ints, E), iseg(ints, TARGET), fseg(floats, ints, AXIS_ERROR)
+    n_targets = axes.size // 2
+    for t in range(n_targets):
+        row, rows = targets[4 * t], targets[4 * t + 1]
+        axes[t] = _largest_magnitude(e, row, row + 3, np.abs(e[row]))
+        axes[n_targets + t] = _largest_magnitude(e, row + 3, row + rows, 0.0)
+    return met
+
+
+@inline
+def _largest_magnitude(values, start, stop, initial):
+    """max(initial, |values[start:stop]|), NaN if any is NaN."""
+    largest = initial
+    for r in range(start, stop):
+        magnitude = np.abs(values[r])
+        if np.isnan(magnitude) or magnitude > largest:
+            largest = magnitude
+    return largest

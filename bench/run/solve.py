@@ -400,10 +400,17 @@ def _detached(outcome: Any) -> Any:
     stay as they are, for :func:`checked_result` to report."""
     if not isinstance(outcome, Result):
         return outcome
-    detached = copy.copy(outcome)
+    if outcome.__class__ is Result:  # its fields as they are (copy.copy's generic path
+        detached = object.__new__(Result)  # costs about 10 us a query)
+        detached.__dict__.update(outcome.__dict__)
+    else:
+        detached = copy.copy(outcome)
     for name in ("q", "level_energy_trace"):
         value = getattr(outcome, name)
-        if isinstance(value, np.ndarray):
+        if value.__class__ is np.ndarray:
+            if value.size:  # an empty trace (the default) is shared by no one
+                setattr(detached, name, value.copy())
+        elif isinstance(value, np.ndarray):
             setattr(detached, name, value.copy())
         elif isinstance(value, list):
             setattr(detached, name, copy.deepcopy(value))

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import json
 import math
+import operator
 import os
 import time
 from collections.abc import Iterable, Mapping
@@ -74,20 +75,73 @@ def _is_infinite(value: Any) -> bool:
     if kind is float or kind is np.float64:
         return value in _INFINITIES
     if kind is np.ndarray and value.dtype.kind == "f" and value.size:
-        if value.size <= 64:  # a few Python comparisons cost less than a numpy call
-            return any(map(math.isinf, value.ravel().tolist()))
+        if value.size <= 64:  # a few comparisons in C cost less than a numpy call
+            values = value.ravel().tolist()
+            return math.inf in values or -math.inf in values
         return bool(np.isinf(value).any())
     return False
 
 
 def _has_infinity(row: Mapping[str, Any]) -> bool:
-    """Whether a value of ``row`` is infinite (:func:`_is_infinite`), the scalars compared
-    in one pass (a call per value would cost more than the encoding)."""
-    values = row.values()
-    floats = [v for v in values if v.__class__ is float or v.__class__ is np.float64]
-    if math.inf in floats or -math.inf in floats:
-        return True
-    return any(_is_infinite(v) for v in values if v.__class__ is np.ndarray)
+    """Whether a value of ``row`` is infinite (:func:`_is_infinite`).
+
+    The rows of one structure share their columns: for each set of columns, the scalars'
+    and the declared vectors' getters are made once (:func:`_getters`), and the scalars are
+    compared with an infinity in one C-level pass (a Python loop over a row's values costs
+    more than encoding it). A row that does not fit (an array where a scalar is declared, a
+    declared vector that is not an array) is checked value by value.
+    """
+    scalars, vectors = _getters(tuple(row))
+    try:
+        values = scalars(row)
+        if math.inf in values or -math.inf in values:
+            return True
+    except ValueError:  # an array among the scalars: its == is elementwise
+        return _has_infinity_slowly(row)
+    for value in vectors(row):
+        if value.__class__ is not np.ndarray or value.ndim != 1 or value.size > 64:
+            return _has_infinity_slowly(row)
+        values = value.tolist()
+        if math.inf in values or -math.inf in values:
+            return True
+    return False
+
+
+def _has_infinity_slowly(row: Mapping[str, Any]) -> bool:
+    """:func:`_has_infinity`, value by value."""
+    return any(_is_infinite(value) for value in row.values())
+
+
+# the columns that may hold an infinity: scalars of these types (None: undeclared), and
+# float vectors (text, bool, tuples, the environment and integer vectors cannot)
+_SCALAR_TYPES = ("float", "int", "param", None)
+_GETTERS: dict[tuple[str, ...], tuple[Any, Any]] = {}
+GETTERS_KEPT = 1024  # column sets whose getters are kept (all forgotten beyond)
+
+
+def _getters(names: tuple[str, ...]) -> tuple[Any, Any]:
+    """(scalars, vectors): functions giving a row's values, as tuples, of the columns
+    ``names`` declared as scalars that may be infinite, and of those declared as float
+    vectors."""
+    getters = _GETTERS.get(names)
+    if getters is None:
+        if len(_GETTERS) >= GETTERS_KEPT:
+            _GETTERS.clear()
+        types = [schema.dtype_of(name) for name in names]
+        getters = _GETTERS[names] = (
+            _tuple_getter([n for n, t in zip(names, types, strict=True) if t in _SCALAR_TYPES]),
+            _tuple_getter([n for n, t in zip(names, types, strict=True) if t == "vector"]),
+        )
+    return getters
+
+
+def _tuple_getter(names: list[str]) -> Any:
+    """A function giving a mapping's values of ``names`` as a tuple (empty for none)."""
+    if not names:
+        return lambda row: ()
+    if len(names) == 1:
+        return lambda row, name=names[0]: (row[name],)
+    return operator.itemgetter(*names)
 
 
 def _infinities_marked(row: Mapping[str, Any]) -> Mapping[str, Any]:

@@ -30,15 +30,16 @@ def compiled_method_names() -> tuple[str, ...]:
 
 
 def warm_up(problem: Problem | None = None) -> float:
-    """Solve ``problem`` (default: paper Test 1) once with each compiled method; the seconds
-    it took."""
+    """Solve ``problem`` (default: paper Test 1) once with each compiled method, and judge
+    each result with the common evaluator (whose kernel every solve's verdict runs); the
+    seconds it took."""
     from ikbench.methods.framework.registry import parse_method_spec
-    from ikbench.problems import paper_problems
+    from ikbench.problems import evaluate, paper_problems
 
     start = time.perf_counter()
     problem = problem or paper_problems()[0]
     for name in compiled_method_names():
-        parse_method_spec(name).create().solve(problem)
+        evaluate(problem, parse_method_spec(name).create().solve(problem).q)  # its kernel too
     return time.perf_counter() - start
 
 

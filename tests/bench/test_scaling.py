@@ -470,6 +470,44 @@ def test_the_store_gives_back_nan_infinities_and_numpy_values_as_the_row_held_th
 
 
 @pytest.mark.parametrize(
+    ("name", "value"),
+    [
+        ("energy_l1", math.inf),  # a declared float
+        ("iterations", -math.inf),  # a declared int holding a float
+        ("param_tol", math.inf),  # a parameter
+        ("info_extra", -math.inf),  # an undeclared column
+        ("q_final_rad", [0.1, math.inf]),  # a declared vector
+        ("q_final_rad", math.inf),  # a declared vector holding a scalar
+        ("q_final_rad", [[0.0, -math.inf]]),  # ... a 2-D array
+        ("info_extra", [math.nan, -math.inf]),  # an undeclared array
+        ("q0_rad", [*range(70), math.inf]),  # a long vector
+    ],
+)
+def test_an_infinity_alone_in_any_column_is_read_back(
+    tmp_path: Path, name: str, value: object
+) -> None:
+    import numpy as np
+
+    row = {
+        "problem_id": "p/0",
+        "energy_l1": 1.0,
+        "iterations": 3,
+        "param_tol": 1e-3,
+        "info_extra": 0.5,
+        "q0_rad": np.zeros(3),
+        "q_final_rad": np.ones(2),
+        "message": "",
+    }
+    with ResultStore(tmp_path) as store:
+        store.append(row)  # the same columns without an infinity first
+        row[name] = np.array(value) if isinstance(value, list) else value
+        store.append(row)
+    clean, back = ResultStore(tmp_path, resume=True).rows
+    np.testing.assert_array_equal(np.asarray(back[name], dtype=float).ravel(), np.ravel(value))
+    assert all(np.all(np.isfinite(np.asarray(v))) for v in clean.values() if not isinstance(v, str))
+
+
+@pytest.mark.parametrize(
     ("options", "message"),
     [
         ({"workers": 0}, "--workers must be >= 1"),
