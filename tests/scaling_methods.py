@@ -131,6 +131,19 @@ class KilledOnce(Method):
         return SpringZeta().solve(problem)
 
 
+class KillsOne(Method):
+    """Every solve of the problem ``victim`` (its id) is killed from outside (SIGKILL);
+    the others solve like spring_zeta."""
+
+    name = "test_kills_one"
+    parameters = {"victim": Parameter("", "id of the problem whose solves are killed")}
+
+    def solve(self, problem: Problem) -> Result:
+        if problem.id == self.params["victim"]:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return SpringZeta().solve(problem)
+
+
 class FailsOnce(KilledOnce):
     """Raises on the first solve of each problem; later ones solve like spring_zeta."""
 
@@ -159,5 +172,5 @@ class MarkedHang(Method):
 
 def register() -> None:
     """Register every method of this module (idempotent)."""
-    for cls in (Slow, Gated, Hang, Segfault, Exit, KilledOnce, FailsOnce, MarkedHang):
+    for cls in (Slow, Gated, Hang, Segfault, Exit, KilledOnce, KillsOne, FailsOnce, MarkedHang):
         register_method(cls, origin="tests/scaling_methods.py")

@@ -1,9 +1,10 @@
 """Harness overhead: what the harness adds to a method's own measured time per solve.
 
-For each solve, the harness time runs from handing the job to the executor to having its
-row appended to the store: the prepared solver's look-up (its build, once per method
-variant and structure in each process), the solve, the common evaluator, the row,
-pickling and the pipe (worker processes), and the store append. The method's own time is the
+For each solve, the harness time is what the process that ran it spent on the job
+(:attr:`~ikbench.bench.run.executors.Executor.harness_time_s`: the prepared solver's look-up,
+its build once per method variant and structure in each process, the solve, the common
+evaluator, the row), plus the store append here; with workers, the pickling and the pipe
+are left out (they show in the elapsed time). The method's own time is the
 row's ``wall_time_s`` (perf_counter around ``solve`` alone; times its ``timing_runs`` for a job
 timed again, whose row has the median run). The overhead is
 ``sum(harness) / sum(method) - 1`` over the solves; the median of the per-solve ratios is

@@ -1,8 +1,10 @@
 """Where solves run: in this process, in local worker processes, or on a Dask cluster.
 
 Every executor yields ``(job index, Solve)`` as solves finish (completion order) and keeps
-the harness time of each solve in ``harness_time_s`` (seconds from handing the job over to
-receiving its row), so that the harness overhead can be measured. Wall times in the rows
+the harness time of each solve in ``harness_time_s`` (seconds spent on the job in the
+process that ran it: in the serial executor and the local workers its share of its group's
+timing and judging passes; for a row the parent made, a timeout or a death, from its
+dispatch), so that the harness overhead can be measured. Wall times in the rows
 are always measured inside the worker around the solve alone
 (:func:`ikbench.bench.run.solve.solve_job`).
 

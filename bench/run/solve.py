@@ -22,7 +22,7 @@ import statistics
 import time
 import traceback
 from collections import OrderedDict
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -440,7 +440,9 @@ def judge_single(timed: TimedJob) -> Solve:
 GROUP_JOBS = 32  # jobs of one solver timed one after the other before they are judged
 
 
-def solve_group(jobs: Sequence[Job]) -> list[tuple[Solve, float]]:
+def solve_group(
+    jobs: Sequence[Job], at: Callable[[int], None] | None = None
+) -> list[tuple[Solve, float]]:
     """Jobs of one method variant and structure (one
     :func:`~ikbench.bench.run.job.solver_key`): every query timed first, one after the
     other (:func:`time_single`), then every result judged (:func:`judge_single`), so that
@@ -449,16 +451,22 @@ def solve_group(jobs: Sequence[Job]) -> list[tuple[Solve, float]]:
     a third less per solve than judging each query before the next). A job with restarts,
     whose next start waits for the verdict on the last, is solved whole in the first pass.
     The same rows as :func:`solve_job` one by one, in order, each with the harness seconds
-    of its job (its share of both passes)."""
+    of its job (its share of both passes). ``at(position)`` is called before each job's
+    turn in either pass (a worker process says there which job it is at, for the parent to
+    blame the right one if it dies)."""
     key = solver_key(jobs[0]) if jobs else None
     first: list[TimedJob | Solve] = []
     seconds = []
-    for job in jobs:
+    for position, job in enumerate(jobs):
+        if at is not None:
+            at(position)
         begun = time.perf_counter()
         first.append(solve_job(job) if job.attempts.restarting else time_single(job, key))
         seconds.append(time.perf_counter() - begun)
     solves = []
     for position, done in enumerate(first):
+        if at is not None and isinstance(done, TimedJob):
+            at(position)
         begun = time.perf_counter()
         solves.append(judge_single(done) if isinstance(done, TimedJob) else done)
         seconds[position] += time.perf_counter() - begun

@@ -1,29 +1,37 @@
 """Local worker processes with a per-solve time limit and crash isolation.
 
-Each worker is a :mod:`multiprocessing` process that receives jobs over a pipe, runs each
-with :func:`ikbench.bench.run.solve.solve_job` (which times the solve alone) and sends its row
-back; it is sent the next job of its group before it finishes the current one
-(:data:`IN_FLIGHT`), so that it does not wait for the parent between solves.
-A worker forked by the pool inherits the jobs, and is sent a job's index alone; a worker
-started otherwise (``spawn``) is sent the job, its robot (its Pinocchio model, most of a
-job's bytes) crossing the pipe once per worker (:class:`MessageEncoder`). A worker sends
-back the row and its line of the store, encoded there (:func:`~ikbench.bench.run.store.encode_row`),
-so that the parent, which shares the cores with the workers, only writes it. The workers
+Each worker is a :mod:`multiprocessing` process that receives jobs over a pipe in batches,
+one message each: a batch is one job, or, without a time limit, as many quick jobs of one
+method variant and structure as take about :data:`BATCH_SECONDS` (measured on the group's
+last batch). The worker solves a batch as the serial executor solves a run of one solver
+(:func:`ikbench.bench.run.solve.solve_group`: every query timed, then every result judged)
+and sends its rows back in one message, with their lines of the store, encoded there
+(:func:`~ikbench.bench.run.store.encode_row`), and each job's harness seconds; it is sent
+its next batch before it finishes the current one (:data:`IN_FLIGHT`), so that it does not
+wait for the parent between batches. The parent, which shares the cores with the workers,
+thus handles one message per batch and only writes the lines (measured on ``pose``: its CPU
+time fell from 0.72 s to 0.43 s for 4000 solves).
+A worker forked by the pool inherits the jobs, and is sent the jobs' indices alone; a worker
+started otherwise (``spawn``) is sent the jobs, a robot (its Pinocchio model, most of a
+job's bytes) crossing the pipe once per worker (:class:`MessageEncoder`). The workers
 start together and the pool waits for all of them once. Each worker keeps its prepared solvers
 (:data:`ikbench.bench.run.solve.SOLVERS`) and is given the jobs of one method variant and
 structure while there are some (:class:`PendingJobs`), so that it prepares each once.
-A worker runs its jobs in the order it was sent them, so the parent always knows which
-solve each worker is running (the first job whose row has not come back), and:
+A worker runs its jobs in the order it was sent them and says, in memory it shares with the
+parent, which job it is at, so the parent always knows which solve each worker is running,
+and:
 
 - a worker that dies (segfault in a native solver, ``os._exit``, killed from outside as an
   out-of-memory kill would) is replaced and its solve run once more on a fresh worker (the
-  jobs waiting in its pipe go back to the queue, unblamed); only
+  jobs waiting in its pipe, and those of its batch it had done but not sent, go back to the
+  queue, unblamed); only
   a second death is recorded, as an ``error`` row against that solve (a solve that
   succeeds on the retry says so in its message);
 - a solve that exceeds the time limit is recorded as a ``timeout`` row, its worker is
-  killed and replaced, and the run goes on. A worker gets its first job once it is set up
-  (plugins loaded, compiled kernels warm), so the limit counts the job, not the start-up
-  of a process on a loaded machine.
+  killed and replaced, and the run goes on (under a time limit every batch is one job, so
+  that the limit counts from the job's own start). A worker gets its first job once it is
+  set up (plugins loaded, compiled kernels warm), so the limit counts the job, not the
+  start-up of a process on a loaded machine.
 
 Workers ignore SIGINT, so Ctrl-C reaches only the parent, which stops them (SIGTERM and
 SIGHUP too: ``ikbench run`` turns them into the same interrupt). A worker whose parent dies,
@@ -52,7 +60,7 @@ import numpy as np
 from ikbench.bench.processes import Parent, start_child
 from ikbench.bench.run.job import Job, SolverKey, solver_key
 from ikbench.bench.run.rows import warm_variant_columns
-from ikbench.bench.run.solve import SOLVERS, solve_job, unfinished
+from ikbench.bench.run.solve import GROUP_JOBS, SOLVERS, solve_group, unfinished
 from ikbench.bench.run.store import encode_row
 from ikbench.methods import load_plugins, register_method, registered_methods
 from ikbench.methods.framework.warmup import ensure_warm
@@ -119,6 +127,7 @@ def exit_description(exitcode: int | None) -> str:
 
 
 RETRY = object()  # a job re-queued after its worker died
+AGAIN = object()  # a job re-queued, unblamed: done in a batch whose worker died before sending
 
 
 _RECEIVED: dict[str, Robot] = {}  # a worker's robots, by digest (MessageEncoder)
@@ -201,11 +210,17 @@ START_TIMEOUT_S = 120.0  # the longest wait for a new worker's READY
 
 
 def _worker_main(
-    conn: Connection, setup: WorkerSetup, parent: Parent, jobs: Sequence[Job] | None = None
+    conn: Connection,
+    setup: WorkerSetup,
+    parent: Parent,
+    jobs: Sequence[Job] | None = None,
+    at: Any = None,
 ) -> None:
-    """Worker loop: set up, send :data:`READY`, then receive (index, job) (as
-    :class:`MessageEncoder` writes it; ``job`` None: ``jobs[index]``, the jobs a forked
-    worker inherited) and send (index, row, the row's store line); ``None`` stops it."""
+    """Worker loop: set up, send :data:`READY`, then receive batches (indices, jobs) (as
+    :class:`MessageEncoder` writes them; ``jobs`` None: ``jobs[index]``, the jobs a forked
+    worker inherited), solve each (:func:`solve_batch`) and send (indices, rows, the rows'
+    store lines, the harness seconds of each job); ``None`` stops it. ``at`` (shared with
+    the parent) holds the index of the job it is at."""
     start_child(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     SOLVERS.clear()  # a forked worker prepares its own solvers (its prepare times are its own)
@@ -219,9 +234,31 @@ def _worker_main(
             return
         if message is None:
             return
-        index, job = message
-        row = solve_job(job if job is not None else jobs[index]).row  # type: ignore[index]
-        conn.send_bytes(dumps((index, row, encode_row(row))))
+        indices, sent = message
+        batch = sent if sent is not None else [jobs[i] for i in indices]  # type: ignore[index]
+        solved = solve_batch(batch, indices, at)
+        rows = [solve.row for solve, _ in solved]
+        lines = [encode_row(row) for row in rows]
+        conn.send_bytes(dumps((indices, rows, lines, [seconds for _, seconds in solved])))
+
+
+def solve_batch(jobs: Sequence[Job], indices: Sequence[int], at: Any = None) -> list[Any]:
+    """(Solve, harness seconds) of each job, in order: each run of one solver key solved as
+    a group (:func:`~ikbench.bench.run.solve.solve_group`: every query timed, then every
+    result judged); ``at.value`` set to the index of the job at hand (None: not shared)."""
+    solved: list[Any] = []
+    start = 0
+    while start < len(jobs):
+        key, stop = solver_key(jobs[start]), start + 1
+        while stop < len(jobs) and solver_key(jobs[stop]) == key:
+            stop += 1
+        run = indices[start:stop]
+        note = (
+            None if at is None else (lambda position, run=run: setattr(at, "value", run[position]))
+        )
+        solved += solve_group(jobs[start:stop], note)
+        start = stop
+    return solved
 
 
 def _await_ready(conn: Connection) -> None:
@@ -236,31 +273,53 @@ def _await_ready(conn: Connection) -> None:
         pass
 
 
-IN_FLIGHT = 2  # jobs sent to a worker ahead of its rows, so that it never waits for the parent
+IN_FLIGHT = 2  # batches sent to a worker ahead of its rows, so that it never waits for the parent
+BATCH_SECONDS = 0.01  # a batch of quick jobs holds about this much solving (without time limit)
 
 
 @dataclass
 class _Worker:
-    """A worker process and the jobs it was sent, in order: the first is the one it runs
-    (since ``started``), the others wait in its pipe."""
+    """A worker process and the jobs it was sent, in order, in batches (one message each):
+    it runs its head batch (since ``started``), the others wait in its pipe.
+
+    Attributes:
+        queue: The jobs sent and not answered, in order.
+        batches: The sizes of the batches sent and not answered, in order.
+        at: The index of the job it is at (shared with the process; -1 before its first).
+    """
 
     process: Any
     conn: Connection
     queue: deque[tuple[int, Job]] = field(default_factory=deque)
+    batches: deque[int] = field(default_factory=deque)
     started: float = 0.0
     group: SolverKey | None = None  # the solver key of its last job
     encoder: MessageEncoder = field(default_factory=MessageEncoder)
     inherited: bool = False  # forked with the jobs: a job is sent as its index alone
+    at: Any = None
 
     @property
     def index(self) -> int | None:
-        """The index of the job it runs (None when idle)."""
-        return self.queue[0][0] if self.queue else None
+        """The index of the job it runs (None when idle): in a batch of several, the one
+        it says it is at."""
+        return self.queue[self.running][0] if self.queue else None
 
     @property
     def job(self) -> Job | None:
         """The job it runs (None when idle)."""
-        return self.queue[0][1] if self.queue else None
+        return self.queue[self.running][1] if self.queue else None
+
+    @property
+    def running(self) -> int:
+        """The position in :attr:`queue` of the job it runs: the first, or in a head batch
+        of several, the one whose index it says it is at."""
+        if not self.batches or self.batches[0] == 1 or self.at is None:
+            return 0
+        at = self.at.value
+        for position in range(self.batches[0]):
+            if self.queue[position][0] == at:
+                return position
+        return 0
 
     def has_robot_of(self, job: Job) -> bool:
         """Whether the worker received ``job``'s robot already (its message is then small:
@@ -309,6 +368,11 @@ class PendingJobs:
             del self._groups[group]
         return taken
 
+    def left(self, group: SolverKey | None) -> int:
+        """How many jobs of ``group`` are left."""
+        queue = self._groups.get(group) if group is not None else None
+        return len(queue) if queue else 0
+
     def peek_next_of(self, group: SolverKey | None) -> Job | None:
         """The next job of ``group`` if any is left, not taken."""
         queue = self._groups.get(group) if group is not None else None
@@ -353,6 +417,7 @@ class WorkerPool:
         self._retried: dict[int, str] = {}  # job index -> how its first worker died
         self._jobs: Sequence[Job] | None = None  # what a forked worker inherits
         self.encoded: dict[int, bytes] = {}  # job index -> its row's store line, from a worker
+        self._job_seconds: dict[SolverKey, float] = {}  # a group's last seconds per job
 
     def _start_worker(self) -> _Worker:
         return self._start_workers(1)[0]
@@ -364,15 +429,16 @@ class WorkerPool:
         started = []
         for _ in range(count):
             parent, child = self._context.Pipe()
+            at = self._context.RawValue("q", -1)
             process = self._context.Process(
                 target=_worker_main,
-                args=(child, self.setup, Parent.here(), self._jobs if forked else None),
+                args=(child, self.setup, Parent.here(), self._jobs if forked else None, at),
                 daemon=True,
                 name="ikbench-worker",
             )
             process.start()
             child.close()
-            started.append(_Worker(process, parent, inherited=forked))
+            started.append(_Worker(process, parent, inherited=forked, at=at))
         for worker in started:
             _await_ready(worker.conn)
         return started
@@ -417,33 +483,58 @@ class WorkerPool:
             self.close()
 
     def _dispatch(self, worker: _Worker, pending: PendingJobs) -> None:
-        """Give an idle worker its next job, then top it up to :data:`IN_FLIGHT` jobs
-        with the next ones of the same group (method variant and structure) whose robot
-        it has: such a message is small, so sending it never waits on a worker that is
-        itself sending a row."""
-        if not worker.queue:
+        """Give an idle worker its next batch, then top it up to :data:`IN_FLIGHT` batches
+        with the next jobs of the same group (method variant and structure) whose robot it
+        has: such a message is small, so sending it never waits on a worker that is itself
+        sending rows. A batch is one job, or as many quick jobs of the group as take about
+        :data:`BATCH_SECONDS` (:meth:`_batch_size`)."""
+        if not worker.batches:
             busy = {w.group for w in self._pool if w.queue and w.group is not None}
             taken = pending.take(worker.group, busy)
             if taken is None:
                 return
             worker.group = taken[0]
             worker.started = time.perf_counter()
-            self._send(worker, taken[1], taken[2])
-        while len(worker.queue) < IN_FLIGHT:
-            following = pending.peek_next_of(worker.group)
+            self._send(worker, [(taken[1], taken[2]), *self._more(taken[0], pending, 1)])
+        following_group = worker.group
+        while following_group is not None and len(worker.batches) < IN_FLIGHT:
+            following = pending.peek_next_of(following_group)
             if following is None or not worker.has_robot_of(following):
                 return
-            taken_next = pending.take_next_of(worker.group)
-            assert taken_next is not None  # peeked just above
-            self._send(worker, *taken_next)
+            self._send(worker, self._more(following_group, pending, 0))
+
+    def _more(self, group: SolverKey, pending: PendingJobs, have: int) -> list[tuple[int, Job]]:
+        """The next jobs of ``group`` for a batch that has ``have`` already, taken."""
+        batch = []
+        for _ in range(self._batch_size(group, pending) - have):
+            taken = pending.take_next_of(group)
+            if taken is None:
+                break
+            batch.append(taken)
+        return batch
+
+    def _batch_size(self, group: SolverKey, pending: PendingJobs) -> int:
+        """Jobs in the next batch of ``group``: one under a time limit (which counts each
+        job from its own start) and until the group's time per job is known; else as many
+        as take about :data:`BATCH_SECONDS`, at most
+        :data:`~ikbench.bench.run.solve.GROUP_JOBS` and a share of what is left for every
+        worker (so that the last jobs are spread)."""
+        seconds = self._job_seconds.get(group)
+        if self.time_limit_s is not None or seconds is None:
+            return 1
+        share = -(-(pending.left(group) + 1) // self.workers)
+        return max(1, min(int(BATCH_SECONDS / max(seconds, 1e-9)), GROUP_JOBS, share))
 
     @staticmethod
-    def _send(worker: _Worker, index: int, job: Job) -> None:
-        worker.queue.append((index, job))
-        if worker.inherited:  # the index alone: no robot or array to look out for
-            worker.conn.send_bytes(pickle.dumps((index, None), protocol=pickle.HIGHEST_PROTOCOL))
+    def _send(worker: _Worker, batch: list[tuple[int, Job]]) -> None:
+        worker.queue.extend(batch)
+        worker.batches.append(len(batch))
+        indices = [index for index, _ in batch]
+        if worker.inherited:  # the indices alone: no robot or array to look out for
+            message = pickle.dumps((indices, None), protocol=pickle.HIGHEST_PROTOCOL)
         else:
-            worker.conn.send_bytes(worker.encoder.encode((index, job)))
+            message = worker.encoder.encode((indices, [job for _, job in batch]))
+        worker.conn.send_bytes(message)
 
     def _timeout(self) -> float | None:
         if self.time_limit_s is None:
@@ -476,69 +567,97 @@ class WorkerPool:
             self._dispatch(worker, pending)  # first, so it works while the rows are handled
             yield from finished
 
-    @staticmethod
     def _take(
-        worker: _Worker, outcome: tuple[Any, bool], now: float, pending: PendingJobs
+        self,
+        worker: _Worker,
+        outcome: tuple[list[tuple[int, Any, float]], bool],
+        now: float,
+        pending: PendingJobs,
     ) -> list[tuple[int, dict[str, Any], float]]:
-        """The worker's head job done with ``outcome`` (its row, or ``RETRY``: queued again)."""
-        index, job = worker.queue.popleft()
-        elapsed = now - worker.started
-        worker.started = now  # the next job in its pipe runs from here
-        if outcome[0] is RETRY:
+        """The worker's first jobs settled by ``outcome`` (:meth:`_finished`): their rows,
+        with their harness seconds; a job to run again (``RETRY``, ``AGAIN``) is queued
+        again, at the head of its group."""
+        settled, answered = outcome
+        if answered:  # a batch answered: the next one in its pipe runs from here
+            worker.batches.popleft()
+            if worker.group is not None:
+                self._job_seconds[worker.group] = (now - worker.started) / max(1, len(settled))
+            worker.started = now
+        finished, again = [], []
+        for index, row, seconds in settled:
+            taken = worker.queue.popleft()
+            assert taken[0] == index, "a worker's jobs are settled in the order they were sent"
+            if row is RETRY or row is AGAIN:
+                again.append(taken)
+            else:
+                finished.append((index, row, seconds))
+        for index, job in reversed(again):
             pending.put_back(index, job)
-            return []
-        return [(index, outcome[0], elapsed)]
+        return finished
 
     def _after_death(
         self, worker: _Worker, now: float, pending: PendingJobs
     ) -> list[tuple[int, dict[str, Any], float]]:
         """The rows a dead worker still had in its pipe, in order, then the death of the job
-        it was running (the first without a row); the jobs after that were not begun."""
+        it was running (in the first batch without rows); the jobs after that were not
+        begun."""
         taken = []
         while worker.queue:
-            sent = worker.conn.poll()  # a row, or the end of the pipe
+            sent = worker.conn.poll()  # rows, or the end of the pipe
             ready = {worker.conn} if sent else {worker.process.sentinel}
             outcome = self._finished(worker, ready, now)
-            assert outcome is not None  # its process is dead: a row or a death
+            assert outcome is not None  # its process is dead: rows or a death
             taken += self._take(worker, outcome, now, pending)
             if not outcome[1]:
                 break
         return taken
 
-    def _finished(self, worker: _Worker, ready: set[Any], now: float) -> tuple[Any, bool] | None:
-        """What this worker's head job came to, if it finished, died or ran out of time: its
-        row (``RETRY`` when it died for the first time on this job) and whether the worker
-        sent it; None while it runs."""
-        job, elapsed = worker.job, now - worker.started
-        assert job is not None and worker.index is not None
+    def _finished(
+        self, worker: _Worker, ready: set[Any], now: float
+    ) -> tuple[list[tuple[int, Any, float]], bool] | None:
+        """What became of this worker's head batch, if it finished, died or ran out of time:
+        per job settled, in order, its index, its row (``RETRY`` when the job died for the
+        first time, ``AGAIN`` for a job of the batch done before it, whose row was not sent)
+        and its harness seconds; and whether the worker sent them. None while it runs."""
+        assert worker.queue and worker.batches
         if worker.conn in ready:
             try:
-                index, row, line = worker.conn.recv()
+                indices, rows, lines, seconds = worker.conn.recv()
             except (EOFError, OSError):
                 pass  # died while sending: treated as a crash below
             else:
-                if index != worker.index:
-                    raise RuntimeError(f"worker sent the row of job {index}, not {worker.index}")
-                if worker.index in self._retried:
-                    note = f"run again after its worker died ({self._retried[worker.index]})"
-                    row["message"] = f"{row['message']}; {note}" if row["message"] else note
-                else:  # the row as the worker encoded it (the parent then need not)
-                    self.encoded[index] = line
-                return row, True
-        elif worker.process.sentinel not in ready:
+                expected = [index for index, _ in list(worker.queue)[: worker.batches[0]]]
+                if indices != expected:
+                    raise RuntimeError(f"worker sent the rows of jobs {indices}, not {expected}")
+                for index, row, line in zip(indices, rows, lines, strict=True):
+                    if index in self._retried:
+                        note = f"run again after its worker died ({self._retried[index]})"
+                        row["message"] = f"{row['message']}; {note}" if row["message"] else note
+                    else:  # the row as the worker encoded it (the parent then need not)
+                        self.encoded[index] = line
+                return list(zip(indices, rows, seconds, strict=True)), True
+        elapsed = now - worker.started
+        index, job, running = worker.index, worker.job, worker.running
+        assert index is not None and job is not None
+        done_before = [(i, AGAIN, 0.0) for i, _ in list(worker.queue)[:running]]
+        if worker.conn not in ready and worker.process.sentinel not in ready:
             if self.time_limit_s is not None and elapsed >= self.time_limit_s:
                 worker.process.kill()
                 worker.process.join(timeout=5)
                 message = f"time limit of {self.time_limit_s:g} s exceeded; worker killed"
-                return unfinished(job, Status.TIMEOUT, message, elapsed).row, False
+                timeout = unfinished(job, Status.TIMEOUT, message, elapsed).row
+                return [*done_before, (index, timeout, elapsed)], False
             return None
         worker.process.join(timeout=5)
         death = exit_description(worker.process.exitcode)
-        if worker.index not in self._retried:
-            self._retried[worker.index] = death
-            return RETRY, False
+        if index not in self._retried:
+            self._retried[index] = death
+            return [*done_before, (index, RETRY, elapsed)], False
         message = (
             f"worker process died during the solve ({death}), also when run again after a "
-            f"first death ({self._retried[worker.index]})"
+            f"first death ({self._retried[index]})"
         )
-        return unfinished(job, Status.ERROR, message, elapsed).row, False
+        return [
+            *done_before,
+            (index, unfinished(job, Status.ERROR, message, elapsed).row, elapsed),
+        ], False

@@ -23,7 +23,7 @@ from ikbench.bench.cli import main
 from ikbench.bench.measure.overhead import format_overhead_table, measure_overhead
 from ikbench.bench.measure.speed import available_variants
 from ikbench.bench.results import TIMING_COLUMNS, results_frame
-from ikbench.bench.run import executors
+from ikbench.bench.run import executors, worker_pool
 from ikbench.bench.run.batch import run_jobs
 from ikbench.bench.run.executors import (
     CHUNK_JOBS,
@@ -104,6 +104,47 @@ def test_a_worker_death_blames_its_solve_not_the_jobs_waiting_in_its_pipe(
     for index, row in rows.items():
         assert row["status"] != "error", row["message"]
         assert (died in row["message"]) == (index == 1), (index, row["message"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kills", ["once", "always"])
+def test_a_death_inside_a_batch_blames_the_job_the_worker_was_at(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, kills: str
+) -> None:
+    """Quick jobs go to a worker in batches; the killer sits in the middle of one, after
+    jobs the worker had done but not sent: those run again unblamed, the killer is run
+    again (and is an error row if it kills again), and nothing else is blamed."""
+    monkeypatch.setattr(worker_pool, "BATCH_SECONDS", 1e6)  # batches as large as allowed
+    sent: list[list[int]] = []
+    send = WorkerPool._send
+
+    def noted(worker, batch) -> None:
+        sent.append([index for index, _ in batch])
+        send(worker, batch)
+
+    monkeypatch.setattr(WorkerPool, "_send", staticmethod(noted))
+    problems = build_suite("pose", count=12, robots=["panda"])  # one structure: one group
+    victim = 6
+    if kills == "once":
+        marks = tmp_path / "marks"
+        marks.mkdir()
+        for problem in problems:
+            if problem is not problems[victim]:
+                (marks / problem.id.replace("/", "_")).touch()
+        variant = parse_method_spec(f"test_killed_once:marks={marks}")
+    else:
+        variant = parse_method_spec(f"test_kills_one:victim={problems[victim].id}")
+    jobs = [Job(p, variant, "pose") for p in problems]
+    rows = {index: row for index, row, _ in WorkerPool(1).imap_unordered(jobs)}
+    assert sorted(rows) == list(range(len(jobs)))
+    batch = next(b for b in sent if victim in b)
+    assert batch.index(victim) > 0  # jobs before it in its batch were done, not sent
+    for index, row in rows.items():
+        if index == victim and kills == "always":
+            assert row["status"] == "error" and "also when run again" in row["message"]
+            continue
+        assert row["status"] != "error", (index, row["message"])
+        assert ("worker died" in row["message"]) == (index == victim), (index, row["message"])
 
 
 @pytest.mark.slow
