@@ -372,7 +372,7 @@ class TimedJob:
     times: list[float]
 
 
-def time_single(job: Job, key: SolverKey | None = None) -> TimedJob:
+def time_single(job: Job, key: SolverKey | None = None, *, check_refusal: bool = True) -> TimedJob:
     """The query of a job without restarts, and its timing runs. The timing runs of a quick
     solve (:data:`REPEAT_BELOW_S`) follow the first one back to back, before it is judged,
     as ``timeit`` repeats a statement: the solver is asked the same query again while it is
@@ -381,7 +381,7 @@ def time_single(job: Job, key: SolverKey | None = None) -> TimedJob:
     51 us cold after the harness's work, 38 us warm). The first, cold, run is one of them
     (the row's median and spread)."""
     key = solver_key(job) if key is None else key
-    timed = _timed_solve(job, key)
+    timed = _timed_solve(job, key, check_refusal)
     timed.outcome = _detached(timed.outcome)
     times = [timed.wall_time_s]
     if _quick(job, timed.wall_time_s) and not isinstance(timed.outcome, Solve):
@@ -457,11 +457,16 @@ def solve_group(
     key = solver_key(jobs[0]) if jobs else None
     first: list[TimedJob | Solve] = []
     seconds = []
+    check = True  # whether each job's refusal is asked (else the first one's answer holds)
     for position, job in enumerate(jobs):
         if at is not None:
             at(position)
         begun = time.perf_counter()
-        first.append(solve_job(job) if job.attempts.restarting else time_single(job, key))
+        if job.attempts.restarting:
+            first.append(solve_job(job))
+        else:
+            first.append(time_single(job, key, check_refusal=check))
+            check = check and not _accepted_for_structure(first[-1])
         seconds.append(time.perf_counter() - begun)
     solves = []
     for position, done in enumerate(first):
@@ -471,6 +476,21 @@ def solve_group(
         solves.append(judge_single(done) if isinstance(done, TimedJob) else done)
         seconds[position] += time.perf_counter() - begun
     return list(zip(solves, seconds, strict=True))
+
+
+def _accepted_for_structure(done: TimedJob | Solve) -> bool:
+    """Whether the method took this job and would take every job of its structure (its
+    declared capabilities' refusal is structural): the later jobs of its group need not
+    ask again (about 10 us a job for a one-pose library, 20 for a foreign environment's
+    check)."""
+    if not isinstance(done, TimedJob) or isinstance(done.timed.outcome, Solve):
+        return False
+    job = done.job
+    try:
+        capabilities = capabilities_of(get_method_class(job.variant.name))
+    except UnknownMethodError:
+        return False
+    return capabilities.refusal_is_structural(job.problem)
 
 
 def solve_job(job: Job) -> Solve:

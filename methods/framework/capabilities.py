@@ -93,6 +93,16 @@ class Capabilities:
                 return foreign.missing_message()
         return ""
 
+    def refusal_is_structural(self, problem: Problem) -> bool:
+        """Whether :meth:`refusal` says the same of every problem of ``problem``'s structure
+        (:attr:`~ikbench.problems.Problem.structure`: robot, target frames, levels, which
+        targets are position-only), so that a run of one method on one structure may ask it
+        once: so for these declared capabilities, unless several targets on one frame must
+        agree (their values); not known (False) for a subclass that redefines it."""
+        if type(self).refusal is not Capabilities.refusal:
+            return False
+        return not (self.max_frames == 1 and len(problem.targets) > 1)
+
     def summary(self) -> str:
         """One line for ``ikbench list``."""
         targets = "any" if self.max_targets is None else str(self.max_targets)

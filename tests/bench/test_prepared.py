@@ -285,3 +285,37 @@ def test_a_solver_that_hands_back_its_own_buffers_gets_each_querys_own_row() -> 
         x, y = job.problem.targets[0].position[:2]
         assert solve.row["q_final_rad"][0] == pytest.approx(x, rel=1e-11)
         assert solve.row["iterations"] == 1 + int(1000 * abs(y))
+
+
+def test_a_structural_refusal_is_asked_once_per_group_and_one_of_values_for_every_job(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import dataclasses
+
+    import numpy as np
+
+    from ikbench.bench.run.solve import solve_group
+    from ikbench.methods.framework.capabilities import Capabilities
+
+    asked: list[str] = []
+    refusal = Capabilities.refusal
+
+    def counted(self: Capabilities, problem: Problem) -> str:
+        asked.append(problem.id)
+        return refusal(self, problem)
+
+    monkeypatch.setattr(Capabilities, "refusal", counted)
+    poses = build_suite("pose", count=5, robots=["panda"])  # one target each: structural
+    rows = [s.row for s, _ in solve_group(_jobs(poses, "rtb_lm"))]
+    assert asked == [poses[0].id] and all(r["status"] != "not_applicable" for r in rows)
+
+    # the tool's position and its full pose on one frame: a one-pose library takes them only
+    # where they agree, a value of each problem
+    reachable = build_suite("reachable", size="quick", robots=["panda"])[:3]
+    first = reachable[1].targets[0]
+    moved = dataclasses.replace(first, position=np.asarray(first.position) + 0.05)
+    reachable[1] = dataclasses.replace(reachable[1], targets=(moved, *reachable[1].targets[1:]))
+    asked.clear()
+    statuses = [s.row["status"] for s, _ in solve_group(_jobs(reachable, "rtb_lm"))]
+    assert asked == [p.id for p in reachable]
+    assert [s == "not_applicable" for s in statuses] == [False, True, False]
