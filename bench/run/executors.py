@@ -31,6 +31,7 @@ from ikbench.bench import processes
 from ikbench.bench.processes import PARENT_ENV, process_pool, usable_cores
 from ikbench.bench.run.job import Job, grouped_order, solver_key
 from ikbench.bench.run.solve import GROUP_JOBS, Solve, solve_group, solve_job, unfinished
+from ikbench.bench.run.store import encode_row
 from ikbench.bench.run.worker_pool import WorkerPool, WorkerSetup
 from ikbench.problems import Status
 from ikbench.problems.exceptions import IkBenchError
@@ -107,7 +108,10 @@ class SerialExecutor:
         for run in solver_runs(jobs, grouped_order(jobs)):
             solved = solve_group([jobs[i] for i in run])
             for index, (solve, seconds) in zip(run, solved, strict=True):
-                self.harness_time_s[index] = seconds
+                begun = time.perf_counter()  # the group's store lines, in one pass too
+                solve.encoded = encode_row(solve.row)
+                self.harness_time_s[index] = seconds + time.perf_counter() - begun
+            for index, (solve, _) in zip(run, solved, strict=True):
                 yield index, solve
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:

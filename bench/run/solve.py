@@ -48,7 +48,8 @@ from ikbench.problems.sampling import random_configuration
 @dataclass
 class Solve:
     """One finished solve: the job, the method's result and the row (with the verdict),
-    and the row's store line when a worker process encoded it (None: not encoded yet)."""
+    and the row's store line when the executor encoded it with the row (None: not encoded
+    yet; a line encoded before the row changed is stale: set it to None)."""
 
     job: Job
     result: Result
