@@ -558,10 +558,8 @@ class WorkerPool:
                 continue
             finished = self._take(worker, outcome, now, pending)
             if not worker.process.is_alive():  # died or killed at the time limit: replace it
-                if outcome[1]:  # it sent a row, then died: on the job after it (or later)
+                if outcome[1]:  # it sent rows, then died: on a job after them (or later)
                     finished += self._after_death(worker, now, pending)
-                for waiting in reversed(worker.queue):  # sent but not begun: not to blame
-                    pending.put_back(*waiting)
                 self._stop(worker, kill=True)
                 worker = self._pool[position] = self._start_worker()  # nothing prepared
             self._dispatch(worker, pending)  # first, so it works while the rows are handled
@@ -591,7 +589,10 @@ class WorkerPool:
                 again.append(taken)
             else:
                 finished.append((index, row, seconds))
-        for index, job in reversed(again):
+        if not answered:  # it died or was killed: what it was sent after goes back too, unblamed
+            again += worker.queue
+            worker.queue.clear()
+        for index, job in reversed(again):  # in the order they were sent
             pending.put_back(index, job)
         return finished
 
