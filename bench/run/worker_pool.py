@@ -10,7 +10,7 @@ and sends its rows back in one message, with their lines of the store, encoded t
 its next batch before it finishes the current one (:data:`IN_FLIGHT`), so that it does not
 wait for the parent between batches. The parent, which shares the cores with the workers,
 thus handles one message per batch and only writes the lines (measured on ``pose``: its CPU
-time fell from 0.72 s to 0.43 s for 4000 solves).
+time fell from 0.72 s to 0.35 s for 4000 solves).
 A worker forked by the pool inherits the jobs, and is sent the jobs' indices alone; a worker
 started otherwise (``spawn``) is sent the jobs, a robot (its Pinocchio model, most of a
 job's bytes) crossing the pipe once per worker (:class:`MessageEncoder`). The workers
