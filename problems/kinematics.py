@@ -101,6 +101,10 @@ class TaskStack:
         rows = zip(self.row_start, (t.n_rows for t in self.targets), strict=True)
         self._spring_rows = [(spring[r : r + 3], spring[r + 3 : r + n]) for r, n in rows]
         self._tolerance = self.packed.view(TOLERANCE)
+        self._judged = tuple(
+            self.packed.view(slot)
+            for slot in (LEVEL_ENERGY, POSITION_ERROR, ORIENTATION_ERROR, AXIS_ERROR)
+        )
 
     def set_query(self, problem: Problem) -> None:
         """Make the stack that of ``problem``, a problem of the same structure (same robot,
@@ -191,13 +195,8 @@ class TaskStack:
         norm (length unit) and orientation angle (rad) per target, and per target the
         largest |component| of its position error (length unit), then of its angle-axis
         orientation error (rad; 0 for a position-only target), shape (2 T,)."""
-        packed = self.packed
-        return (
-            packed.view(LEVEL_ENERGY).copy(),
-            packed.view(POSITION_ERROR).copy(),
-            packed.view(ORIENTATION_ERROR).copy(),
-            packed.view(AXIS_ERROR).copy(),
-        )
+        energy, position, orientation, axes = self._judged
+        return energy.copy(), position.copy(), orientation.copy(), axes.copy()
 
 
 _TEMPLATES: dict[int, tuple[Packed, list[int]]] = {}
