@@ -79,17 +79,33 @@ def tolerance_checks(problem: Problem, evaluation: Evaluation) -> dict[str, bool
 
 
 def _tolerance_checks(layout: RowLayout, evaluation: Evaluation) -> dict[str, bool]:
-    mm, on_rule = layout.mm, layout.rule_targets
+    mm = layout.mm
     position = evaluation.target_position_error.tolist()
     angle = evaluation.target_orientation_error_deg.tolist()
     position_axis = evaluation.target_position_axis_error.tolist()
     angle_axis = evaluation.target_orientation_axis_error_rad.tolist()
-    return {
-        "meets_ikbench_tol": all(position[i] * mm <= POSITION_TOL_MM for i in on_rule)
-        and all(angle[i] <= ORIENTATION_TOL_DEG for i in on_rule),
-        "meets_tracik_tol": all(position_axis[i] * mm / 1000.0 <= TRACIK_AXIS_TOL for i in on_rule)
-        and all(angle_axis[i] <= TRACIK_AXIS_TOL for i in on_rule),
-    }
+    ikbench = tracik = True
+    for i in layout.rule_targets:
+        ikbench = (
+            ikbench and position[i] * mm <= POSITION_TOL_MM and angle[i] <= ORIENTATION_TOL_DEG
+        )
+        tracik = (
+            tracik
+            and position_axis[i] * mm / 1000.0 <= TRACIK_AXIS_TOL
+            and angle_axis[i] <= TRACIK_AXIS_TOL
+        )
+    return {"meets_ikbench_tol": ikbench, "meets_tracik_tol": tracik}
+
+
+def _largest(values: list[float], indices: tuple[int, ...]) -> float:
+    """The largest of ``values`` at ``indices`` as numpy's ``max`` gives it (NaN if one is
+    NaN), NaN for none; in Python floats, for the one or few targets of a level."""
+    if len(indices) == 1:
+        return values[indices[0]]
+    picked = [values[i] for i in indices]
+    if not picked or any(math.isnan(v) for v in picked):
+        return math.nan
+    return max(picked)
 
 
 def attempt_columns(
@@ -119,7 +135,7 @@ class RowLayout:
         robot_columns: ``robot``, ``dof``, ``length_unit``, ``n_levels``, ``n_targets``.
         mm: Millimetres per robot length unit.
         rule_targets: The targets on the stopping rule's levels (indices).
-        level_targets: Per level, the indices of its targets.
+        level_targets: Per level, the indices of its targets (a tuple of ints).
         level_names: Per level, its columns' names (energy, errors, reference energy, gap,
             reference source).
         target_names: Per target, its columns' names (frame, target, level, errors).
@@ -131,7 +147,7 @@ class RowLayout:
     robot_columns: dict[str, Any]
     mm: float
     rule_targets: tuple[int, ...]
-    level_targets: tuple[np.ndarray, ...]
+    level_targets: tuple[tuple[int, ...], ...]
     level_names: tuple[tuple[str, ...], ...]
     target_names: tuple[tuple[str, ...], ...]
     target_frames: tuple[str, ...]
@@ -155,7 +171,8 @@ class RowLayout:
             mm=robot.mm_per_unit,
             rule_targets=tuple(i for i, t in enumerate(targets) if t.level in levels),
             level_targets=tuple(
-                np.flatnonzero(target_level == level) for level in range(problem.n_levels)
+                tuple(np.flatnonzero(target_level == level).tolist())
+                for level in range(problem.n_levels)
             ),
             level_names=tuple(
                 tuple(
@@ -299,20 +316,19 @@ def build_row(
         "q_dist_rad": evaluation.q_distance,
         "negative_gap": False,  # set by the reference pass (bench/run/reference_pass.py)
     }
-    position_error = evaluation.target_position_error
-    orientation_error = evaluation.target_orientation_error_deg
+    position_errors = evaluation.target_position_error.tolist()
+    orientation_errors = evaluation.target_orientation_error_deg.tolist()
     level_energy = evaluation.level_energy.tolist()
     for level, names in enumerate(layout.level_names):
         targets = layout.level_targets[level]
         energy = level_energy[level]
         reference_column, source, reference = shared.references[level]
         row[names[0]] = energy
-        row[names[1]] = float(position_error[targets].max()) * mm if targets.size else math.nan
-        row[names[2]] = float(orientation_error[targets].max()) if targets.size else math.nan
+        row[names[1]] = _largest(position_errors, targets) * mm
+        row[names[2]] = _largest(orientation_errors, targets)
         row[names[3]] = reference_column
         row[names[4]] = math.nan if reference is None else energy - reference
         row[names[5]] = source
-    position_errors, orientation_errors = position_error.tolist(), orientation_error.tolist()
     for i, names in enumerate(layout.target_names):
         row[names[0]] = layout.target_frames[i]
         row[names[1]] = shared.target_mm[i]
