@@ -67,6 +67,7 @@ def _plain(value: Any) -> Any:
 
 _ORJSON = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_APPEND_NEWLINE
 _INFINITIES = {math.inf: "Infinity", -math.inf: "-Infinity"}
+_INFINITY_TEXTS = {text: value for value, text in _INFINITIES.items()}
 
 
 def _is_infinite(value: Any) -> bool:
@@ -176,12 +177,13 @@ def encode_row(row: Mapping[str, Any]) -> bytes:
 def _typed(name: str, value: Any) -> Any:
     """A stored value as a row holds it (:mod:`ikbench.bench.schema`): JSON arrays (and an
     older store's space-separated text) as numpy arrays or tuples, ``null`` as NaN and the
-    texts of infinities in a float column as floats."""
+    texts of infinities as floats in every scalar column that may hold one (a text
+    parameter spelled ``Infinity`` would come back a float too)."""
     if value is None:
         return math.nan
     dtype = schema.dtype_of(name)
-    if dtype == "float" and isinstance(value, str):
-        return float(value)
+    if isinstance(value, str) and value in _INFINITY_TEXTS and dtype in _SCALAR_TYPES:
+        return _INFINITY_TEXTS[value]
     if dtype in ("vector", "int_vector"):
         values = parse_vector(value) if isinstance(value, str) else np.asarray(value, dtype=float)
         return values.astype(int) if dtype == "int_vector" else values

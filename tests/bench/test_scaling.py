@@ -544,6 +544,8 @@ def test_an_infinity_alone_in_any_column_is_read_back(
         row[name] = np.array(value) if isinstance(value, list) else value
         store.append(row)
     clean, back = ResultStore(tmp_path, resume=True).rows
+    if isinstance(value, float) and name != "q_final_rad":  # a scalar column: a float again
+        assert isinstance(back[name], float) and back[name] == value, back[name]
     np.testing.assert_array_equal(np.asarray(back[name], dtype=float).ravel(), np.ravel(value))
     assert all(np.all(np.isfinite(np.asarray(v))) for v in clean.values() if not isinstance(v, str))
 
