@@ -430,11 +430,9 @@ def _detached(outcome: Any) -> Any:
         detached = copy.copy(outcome)
     for name in ("q", "level_energy_trace"):
         value = getattr(outcome, name)
-        if value.__class__ is np.ndarray:
-            if value.size:  # an empty trace (the default) is shared by no one
+        if isinstance(value, np.ndarray):
+            if value.size:  # an empty one (the default trace) holds nothing to overwrite
                 setattr(detached, name, value.copy())
-        elif isinstance(value, np.ndarray):
-            setattr(detached, name, value.copy())
         elif isinstance(value, list):
             setattr(detached, name, copy.deepcopy(value))
     if isinstance(outcome.info, dict):
@@ -475,7 +473,7 @@ def solve_group(
     per solve than judging each query before the next). A job with restarts,
     whose next start waits for the verdict on the last, is solved whole in the first pass.
     The same rows as :func:`solve_job` one by one, in order, each with the harness seconds
-    of its job (its share of both passes). ``at(position)`` is called before each job's
+    of its job (its share of the passes). ``at(position)`` is called before each job's
     turn in either pass (a worker process says there which job it is at, for the parent to
     blame the right one if it dies)."""
     key = solver_key(jobs[0]) if jobs else None

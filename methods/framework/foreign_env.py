@@ -70,9 +70,14 @@ def environments_root() -> Path:
     """Where environments live: ``$IKBENCH_ENVIRONMENTS``, else ``environments`` in the user
     cache directory of ikbench. Not under ``$IKBENCH_CACHE``: that cache is disposable (the
     tests point it at a fresh folder), an environment is an installation."""
-    return Path(
-        os.environ.get(ENVIRONMENTS_ENV) or Path(user_cache_dir("ikbench")) / "environments"
-    )
+    return Path(_environments_root_text())
+
+
+def _environments_root_text() -> str:
+    """:func:`environments_root` as text (joined without ``pathlib``: asked before every
+    solve of a foreign method, :meth:`ForeignEnvironment.exists`)."""
+    root = os.environ.get(ENVIRONMENTS_ENV)
+    return root or os.path.join(user_cache_dir("ikbench"), "environments")
 
 
 @dataclass(frozen=True)
@@ -121,13 +126,10 @@ class ForeignEnvironment:
         return f"ikbench env create {self.name}"
 
     def exists(self) -> bool:
-        """Whether its interpreter is there (created and not removed). Asked before every
-        solve of its methods: the path is joined as text (about a sixth of the time of
-        :attr:`interpreter`'s ``pathlib`` one)."""
-        root = os.environ.get(ENVIRONMENTS_ENV) or os.path.join(
-            user_cache_dir("ikbench"), "environments"
-        )
-        interpreter = os.path.join(root, self.name, "bin", "python")
+        """Whether its interpreter (:attr:`interpreter`) is there (created and not
+        removed). Asked before every solve of its methods: the path is joined as text
+        (about a sixth of the time of the ``pathlib`` one)."""
+        interpreter = os.path.join(_environments_root_text(), self.name, "bin", "python")
         return os.path.isfile(interpreter) and os.access(interpreter, os.X_OK)
 
     def missing_message(self) -> str:
