@@ -125,10 +125,13 @@ def format_vector(values: Iterable[float], digits: int = 12) -> str:
 def significant(values: Iterable[float], digits: int = 12) -> np.ndarray:
     """``values`` rounded to ``digits`` significant digits: the numbers
     :func:`format_vector` writes, as :func:`parse_vector` reads them back."""
-    spec = f".{digits}g"
-    return np.array(
-        [float(format(v, spec)) for v in np.asarray(values, dtype=float).ravel().tolist()]
-    )
+    flat = np.asarray(values, dtype=float).ravel().tolist()
+    if not flat:
+        return np.zeros(0)
+    # one %-format of every value, then one float() each: the same texts and numbers as
+    # format(v, ".{digits}g") value by value, about a third faster for a configuration
+    text = (f"%.{digits}g " * len(flat)) % tuple(flat)
+    return np.array(list(map(float, text.split())))
 
 
 def parse_vector(text: Any) -> np.ndarray:

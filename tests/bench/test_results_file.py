@@ -9,7 +9,15 @@ import pandas as pd
 from _paths import REPO
 
 from ikbench.bench import schema
-from ikbench.bench.results import ordered_columns, read_results, results_frame, write_results
+from ikbench.bench.results import (
+    format_vector,
+    ordered_columns,
+    parse_vector,
+    read_results,
+    results_frame,
+    significant,
+    write_results,
+)
 from ikbench.bench.run.batch import run
 from ikbench.methods import parse_method_spec
 from ikbench.problems import build_suite, paper_problems
@@ -79,3 +87,20 @@ def test_pattern_columns_match_their_instances_only():
     assert schema.column_of("param_alpha").dtype == "param"
     assert schema.column_of("energy_l") is None and schema.column_of("unknown") is None
     assert schema.column_of("trace_energy_l0").digits == 6
+
+
+def test_significant_gives_the_numbers_format_vector_writes():
+    # the vector columns' rounding: value by value, format(v, ".{d}g") read back, bit for
+    # bit, whatever the magnitude (subnormals, the largest float), sign of zero or non-finite
+    rng = np.random.default_rng(7)
+    specials = [np.nan, np.inf, -np.inf, 0.0, -0.0, 5e-324, 1.7976931348623157e308, 0.1]
+    cases = [np.array(specials), np.zeros(0), np.ones((2, 3)) / 3.0, [0.25, 1e-7]]
+    cases += [rng.standard_normal(7) * 10.0 ** rng.integers(-300, 300, 7) for _ in range(200)]
+    for values in cases:
+        for digits in (1, 6, 12, 17):
+            flat = np.asarray(values, dtype=float).ravel()
+            expected = np.array([float(format(v, f".{digits}g")) for v in flat.tolist()])
+            got = significant(values, digits)
+            assert got.dtype == np.float64 and got.shape == flat.shape
+            assert got.tobytes() == expected.tobytes()
+            assert parse_vector(format_vector(values, digits)).tobytes() == got.tobytes()
