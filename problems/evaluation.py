@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ikbench.problems.compiled import jit
 from ikbench.problems.kinematics import TaskStack
 from ikbench.problems.problem import Problem
 from ikbench.problems.robot import Robot
@@ -83,8 +84,8 @@ class LimitCheck:
         bounds = robot.bounds
         self.wrap = bounds.q_index[bounds.wrap]
         self.wrap_lower = bounds.lower[bounds.wrap]
-        limits = zip(robot.lower_limits.tolist(), robot.upper_limits.tolist(), strict=True)
-        self._bounds = list(limits)
+        self.lower = np.ascontiguousarray(robot.lower_limits, dtype=float)
+        self.upper = np.ascontiguousarray(robot.upper_limits, dtype=float)
 
     def violation(self, q: np.ndarray) -> float:
         """Largest excursion of q beyond a limit (rad or length unit), wrapping joints
@@ -93,12 +94,18 @@ class LimitCheck:
             q = q.copy()
             lower = self.wrap_lower
             q[self.wrap] = lower + np.mod(q[self.wrap] - lower, 2 * math.pi)
-        # the same differences as numpy's, in Python floats: a few numpy calls cost more
-        # than the robot's joints
-        excess = 0.0
-        for (low, high), value in zip(self._bounds, q.tolist(), strict=True):
-            excess = max(excess, low - value, value - high)
-        return excess
+        return limit_excess(q, self.lower, self.upper)
+
+
+@jit
+def limit_excess(q, lower, upper):
+    """max(0, lower - q, q - upper) over the joints (the same differences as numpy's; one
+    compiled call costs less than numpy's few or a Python loop over the joints); never
+    -0.0."""
+    excess = 0.0
+    for i in range(q.size):
+        excess = max(excess, lower[i] - q[i], q[i] - upper[i])
+    return excess + 0.0
 
 
 class StructureEvaluator:
@@ -150,10 +157,24 @@ _EVALUATORS: weakref.WeakKeyDictionary[Robot, OrderedDict[Hashable, StructureEva
 _EVALUATORS_LOCK = threading.Lock()
 
 
+# the evaluator last asked for, with its robot (weakly) and structure
+_LAST: list[tuple[weakref.ref[Robot], Hashable, StructureEvaluator]] = []
+
+
 def evaluator_for(problem: Problem) -> StructureEvaluator:
     """This process's evaluator of ``problem``'s structure, prepared on first use (kept
-    while its robot lives, at most :data:`EVALUATORS_PER_ROBOT` per robot)."""
+    while its robot lives, at most :data:`EVALUATORS_PER_ROBOT` per robot). The one last
+    asked for is found without the look-up (a group's jobs share their structure)."""
     key = evaluation_structure(problem)
+    last = _LAST[0] if _LAST else None
+    if last is not None and last[0]() is problem.robot and last[1] == key:
+        return last[2]
+    evaluator = _evaluator_of(problem, key)
+    _LAST[:] = [(weakref.ref(problem.robot), key, evaluator)]
+    return evaluator
+
+
+def _evaluator_of(problem: Problem, key: Hashable) -> StructureEvaluator:
     with _EVALUATORS_LOCK:
         prepared = _EVALUATORS.setdefault(problem.robot, OrderedDict())
         evaluator = prepared.get(key)
