@@ -7,14 +7,17 @@ row can carry the floor of the machine and process its solve ran in."""
 from __future__ import annotations
 
 import time
+import weakref
 
 import numpy as np
 import pinocchio as pin
 
-from ikbench.problems import Problem
+from ikbench.problems import Problem, Robot
 
 RUN_REPEAT = 200  # passes per timing in a run (about 0.5 ms per robot and frame set)
 _FLOORS: dict[tuple, float] = {}
+# each robot object's floors by problem structure: a row's look-up without building the key
+_BY_STRUCTURE: weakref.WeakKeyDictionary[Robot, dict[tuple, float]] = weakref.WeakKeyDictionary()
 
 
 def floor_time_per_iteration(
@@ -42,7 +45,12 @@ def floor_time_per_iteration(
 def run_floor(problem: Problem) -> float:
     """The floor of ``problem``'s robot and target frames in this process (measured once)."""
     robot = problem.robot
-    key = (robot.name, robot.source, robot.definition(), tuple(t.frame for t in problem.targets))
-    if key not in _FLOORS:
-        _FLOORS[key] = floor_time_per_iteration(problem, problem.q0, RUN_REPEAT, rounds=3)
-    return _FLOORS[key]
+    floors = _BY_STRUCTURE.setdefault(robot, {})
+    floor = floors.get(problem.structure)
+    if floor is None:
+        frames = tuple(t.frame for t in problem.targets)
+        key = (robot.name, robot.source, robot.definition(), frames)
+        if key not in _FLOORS:
+            _FLOORS[key] = floor_time_per_iteration(problem, problem.q0, RUN_REPEAT, rounds=3)
+        floor = floors[problem.structure] = _FLOORS[key]
+    return floor
