@@ -21,6 +21,7 @@ from ikbench.bench.run.pipeline import plan
 from ikbench.bench.run.plan import Selection
 from ikbench.bench.run.rows import warm_variant_columns
 from ikbench.bench.run.solve import SOLVERS
+from ikbench.methods.framework.warmup import ensure_warm
 from ikbench.problems.exceptions import IkBenchError
 
 
@@ -103,6 +104,9 @@ def main(args: argparse.Namespace) -> int:
     # shared ``ikbench run``'s reading of the arguments
     selection = _selection(args)
     jobs = plan(selection, Attempts(repeat=args.repeat))
+    # the compiled kernels loaded here once, as a run loads them before it forks its
+    # workers: every executor measured starts with them (the serial one, forked, too)
+    ensure_warm()
     counts = args.workers or [2]
     say = _progress(args.quiet)
     say(f"{len(jobs)} solves ({', '.join(selection.suite_names)}), each executor {args.repeat}x")

@@ -424,8 +424,11 @@ class WorkerPool:
 
     def _start_workers(self, count: int) -> list[_Worker]:
         """``count`` new workers, started together and then awaited (their set-up runs in
-        parallel). A forked worker inherits the jobs, and is then sent indices only."""
+        parallel). A forked worker inherits the jobs, and is then sent indices only, and the
+        compiled kernels, loaded here first (:func:`ensure_warm`: about 0.5 s a process)."""
         forked = self._context.get_start_method() == "fork" and self._jobs is not None
+        if forked:  # loaded once here and inherited, not again in every (re)started worker
+            ensure_warm()
         started = []
         for _ in range(count):
             parent, child = self._context.Pipe()

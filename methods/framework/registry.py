@@ -60,6 +60,12 @@ def registered_methods() -> dict[str, type[MethodProtocol]]:
     return dict(ordered)
 
 
+def registry_signature() -> tuple[int, int]:
+    """A cheap value that changes when a method is registered (or the registry replaced):
+    what a cache of :func:`registered_methods` checks."""
+    return id(_registry), len(_registry)
+
+
 def register_method(method_cls: Any, *, origin: str = "") -> None:
     """Add a method class to the registry; duplicate names are refused."""
     name = getattr(method_cls, "name", None)

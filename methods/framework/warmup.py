@@ -2,7 +2,9 @@
 after installing, so that the first ``ikbench run`` or ``make test`` loads them instead of
 compiling; ``make`` calls :func:`warm_up`), and load them once per process before any timed
 solve (:func:`ensure_warm`, called by
-:meth:`ikbench.methods.framework.compiled.CompiledMethod.prepare` and the solve workers).
+:meth:`ikbench.methods.framework.compiled.CompiledMethod.prepare`, by the solve workers, and
+by the parent process before it forks them, so that forked workers inherit the loaded
+kernels instead of each loading them again).
 
 The compiled methods are those whose :class:`~ikbench.methods.framework.interface.MethodInfo`
 says ``compiled=True``, in the order of :func:`compiled_method_names`."""
@@ -11,11 +13,11 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 
 from ikbench.methods.framework.interface import method_info
+from ikbench.methods.framework.registry import registry_signature
 from ikbench.problems import Problem
-
-_WARM = False
 
 
 def compiled_method_names() -> tuple[str, ...]:
@@ -29,26 +31,35 @@ def compiled_method_names() -> tuple[str, ...]:
     return tuple(name for name, _ in compiled)
 
 
-def warm_up(problem: Problem | None = None) -> float:
-    """Solve ``problem`` (default: paper Test 1) once with each compiled method, and judge
-    each result with the common evaluator (whose kernel every solve's verdict runs); the
-    seconds it took."""
+def warm_up(problem: Problem | None = None, names: Sequence[str] | None = None) -> float:
+    """Solve ``problem`` (default: paper Test 1) once with each compiled method (or those
+    of ``names``), and judge each result with the common evaluator (whose kernel every
+    solve's verdict runs); the seconds it took."""
     from ikbench.methods.framework.registry import parse_method_spec
     from ikbench.problems import evaluate, paper_problems
 
     start = time.perf_counter()
     problem = problem or paper_problems()[0]
-    for name in compiled_method_names():
+    for name in compiled_method_names() if names is None else names:
         evaluate(problem, parse_method_spec(name).create().solve(problem).q)  # its kernel too
     return time.perf_counter() - start
 
 
+_WARMED: set[str] = set()  # the compiled methods this process has warmed up (or inherited)
+_CHECKED: list[tuple[int, int] | None] = [None]  # the registry those were listed from
+
+
 def ensure_warm() -> None:
-    """:func:`warm_up` once per process."""
-    global _WARM
-    if not _WARM:
-        _WARM = True
-        warm_up()
+    """:func:`warm_up` of every compiled method this process has not warmed up yet (a
+    process forked after a warm-up inherits it; a method registered since, e.g. by a
+    plugin, is warmed up on the next call)."""
+    signature = registry_signature()
+    if _CHECKED[0] == signature:  # a call per solve of a compiled method
+        return
+    _CHECKED[0] = signature
+    missing = [name for name in compiled_method_names() if name not in _WARMED]
+    _WARMED.update(missing)
+    warm_up(names=missing)
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ from ikbench.methods import (
     method_info,
     registered_methods,
 )
-from ikbench.methods.framework import registry
+from ikbench.methods.framework import registry, warmup
 from ikbench.methods.framework.compiled import CompiledMethod
 from ikbench.methods.framework.plugins import load_plugins
 from ikbench.methods.framework.warmup import compiled_method_names
@@ -185,3 +185,24 @@ def test_the_report_draws_the_plugin_in_its_declared_colour(declared_run, tmp_pa
     (tmp_path / "results.csv").write_bytes((declared_run / "results.csv").read_bytes())
     assert main(["report", str(tmp_path / "results.csv"), "--out", str(tmp_path)]) == 0
     assert STYLE[0] not in (tmp_path / "report.html").read_text()  # no run.json: the palette
+
+
+@pytest.mark.usefixtures("sandbox_registry")
+def test_a_warm_up_covers_each_compiled_method_once_and_those_registered_later(monkeypatch):
+    # a process forked after a warm-up inherits it; a method registered since is loaded
+    warmed: list[tuple[str, ...]] = []
+    monkeypatch.setattr(warmup, "warm_up", lambda names: warmed.append(tuple(names)))
+    monkeypatch.setattr(warmup, "_WARMED", set())
+    monkeypatch.setattr(warmup, "_CHECKED", [None])
+    warmup.ensure_warm()
+    warmup.ensure_warm()  # the same registry: nothing to load again
+    assert warmed == [compiled_method_names()]
+
+    class LaterCompiled(registered_methods()["spring_zeta"]):  # type: ignore[misc, valid-type]
+        name = "plugin_later_compiled"
+
+    registry.register_method(LaterCompiled, origin="a test")
+    warmup.ensure_warm()
+    warmup.ensure_warm()
+    assert "plugin_later_compiled" in compiled_method_names()
+    assert warmed[1:] == [("plugin_later_compiled",)]
