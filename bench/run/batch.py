@@ -10,6 +10,7 @@ it lacks run. On Ctrl-C (SIGINT), SIGTERM or SIGHUP, the workers are stopped,
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -36,6 +37,7 @@ class RunInterrupted(KeyboardInterrupt):
 
 
 PLAIN_PROGRESS_EVERY_S = 10.0
+POSTFIX_EVERY_S = 0.1  # the progress bar's failure counts are updated at most this often
 
 
 class LineProgress:
@@ -129,16 +131,25 @@ def run_jobs(
     """
     executor = executor or SerialExecutor()
     solves: dict[int, Solve] = {}
-    not_converged = failed = 0
+    counts = (0, 0)  # (not converged, failed) so far
+    shown: tuple[int, int] | None = None  # as the bar says them
+    shown_at = -math.inf
     with progress_bar(len(jobs), quiet=quiet, description=description) as bar:
         for index, solve in executor.solves(jobs):
             if store is not None:
                 store.append(solve.row, solve.encoded)
             solves[index] = solve
-            not_converged += solve.row["status"] != Status.CONVERGED
-            failed += solve.row["status"] in FAILED_STATUSES
-            bar.set_postfix(not_converged=not_converged, failed=failed, refresh=False)
+            status = solve.row["status"]
+            if status != Status.CONVERGED:
+                counts = (counts[0] + 1, counts[1] + (status in FAILED_STATUSES))
+            # tqdm's set_postfix costs about 12 us: the counts are updated at most every
+            # POSTFIX_EVERY_S (a display refreshes about as often), and at the end
+            if counts != shown and time.monotonic() - shown_at >= POSTFIX_EVERY_S:
+                shown, shown_at = counts, time.monotonic()
+                bar.set_postfix(not_converged=counts[0], failed=counts[1], refresh=False)
             bar.update()
+        if counts != shown:
+            bar.set_postfix(not_converged=counts[0], failed=counts[1], refresh=False)
     return [solves[i] for i in sorted(solves)]
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from ikbench.bench.run.batch import run
+from ikbench.bench.run.batch import run, run_jobs
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import solve_job
 from ikbench.methods import (
@@ -135,3 +135,17 @@ def test_duplicate_method_names_are_refused() -> None:
 
     with pytest.raises(MethodParameterError, match="already exists"):
         register_method(Impostor, origin="impostor")
+
+
+def test_the_progress_line_ends_with_every_solve_counted(capsys, monkeypatch):
+    # the counts on the bar are refreshed at most every POSTFIX_EVERY_S, and at the end
+    monkeypatch.setattr("sys.stderr.isatty", lambda: False)  # a log: LineProgress
+    problems = paper_problems()[:2]
+    variants = [parse_method_spec(s) for s in ("test_claims_success", "spring_zeta")]
+    solves = run_jobs([Job(p, v) for p in problems for v in variants], description="solves")
+    statuses = [s.row["status"] for s in solves]
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.startswith(f"solves: {len(solves)}/{len(solves)} (100 %)")
+    unconverged = sum(status != Status.CONVERGED for status in statuses)
+    assert unconverged >= 2  # the claims are not believed
+    assert last.endswith(f"not_converged={unconverged}, failed=0")
