@@ -94,6 +94,8 @@ class LimitCheck:
             q = q.copy()
             lower = self.wrap_lower
             q[self.wrap] = lower + np.mod(q[self.wrap] - lower, 2 * math.pi)
+        elif not (q.flags.c_contiguous and q.flags.writeable):  # the kernel's compiled type
+            q = q.copy()
         return limit_excess(q, self.lower, self.upper)
 
 
