@@ -44,6 +44,8 @@ from ikbench.methods.framework.prepared import (
 from ikbench.problems import Evaluation, Problem, Result, Status, evaluate
 from ikbench.problems.sampling import random_configuration
 
+_STATUSES: dict[str, Status] = {status.value: status for status in Status}
+
 
 @dataclass
 class Solve:
@@ -60,9 +62,10 @@ class Solve:
     def from_row(cls, job: Job, row: Mapping[str, Any], encoded: bytes | None = None) -> Solve:
         """The Solve of ``job`` whose row was made elsewhere (a worker, a resumed store);
         its result is rebuilt from the row (no trace, no info)."""
+        status = row["method_status"]
         result = Result(
             q=np.asarray(row.get("q_final_rad", np.zeros(0)), dtype=float),
-            status=Status(row["method_status"]),
+            status=_STATUSES.get(status) or Status(status),  # Status(...) costs about 2 us
             iterations=int(row["iterations"]),
             message=str(row.get("message") or ""),
             wall_time_s=float(row["wall_time_s"]),

@@ -144,11 +144,20 @@ def _robot_received(digest: str) -> Robot:
     return _RECEIVED[digest]
 
 
+_DTYPES: dict[str, np.dtype] = {}  # the dtypes of received arrays, by their text
+
+
 def _array(data: bytes, dtype: str, shape: tuple[int, ...], writeable: bool) -> np.ndarray:
-    """The array :func:`_reduce_array` pickled: the same bytes, dtype, shape and flag."""
-    array = np.frombuffer(data, dtype=dtype).reshape(shape).copy()
-    array.setflags(write=writeable)
-    return array
+    """The array :func:`_reduce_array` pickled: the same bytes, dtype, shape and flag (a
+    read-only one is a view of the received bytes, not a copy: the parent unpickles three
+    arrays a row, and numpy's calls cost more than the few numbers)."""
+    kind = _DTYPES.get(dtype)
+    if kind is None:
+        kind = _DTYPES[dtype] = np.dtype(dtype)
+    array = np.frombuffer(data, kind)  # a dtype object: half the time of its text
+    if array.shape != shape:
+        array = array.reshape(shape)
+    return array.copy() if writeable else array
 
 
 def _reduce_array(array: np.ndarray) -> str | tuple[Any, ...]:

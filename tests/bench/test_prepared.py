@@ -203,11 +203,18 @@ def test_arrays_cross_the_pipe_with_their_dtype_shape_and_values() -> None:
     from ikbench.bench.run.worker_pool import dumps
 
     structured = np.array([(1.5, 2), (-0.0, 3)], dtype=[("x", "<f8"), ("y", "<i4")])
+    frozen = np.array([0.5, -1.0, 2.0])
+    frozen.flags.writeable = False  # a row's shared, read-only vectors (q0, targets)
     arrays = [np.arange(6.0).reshape(2, 3), np.array([-0.0, np.nan]), structured, np.eye(3).T]
+    arrays += [frozen, np.zeros(0), np.arange(4, dtype=np.int32), np.array([True, False])]
     for array in arrays:
         back = pickle.loads(dumps(array))
         assert back.dtype == array.dtype and back.shape == array.shape
         assert back.tobytes() == array.tobytes()
+        assert back.flags.writeable == array.flags.writeable
+    first, second = pickle.loads(dumps([arrays[0], arrays[0].copy()]))
+    first[0, 0] = 99.0  # two arrays received with the same values share nothing
+    assert second[0, 0] == 0.0
 
 
 def test_variant_columns_tell_apart_values_that_compare_equal() -> None:
