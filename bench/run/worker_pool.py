@@ -42,6 +42,7 @@ by any signal, ``kill -9`` included, ends at once on Linux and within
 
 from __future__ import annotations
 
+import contextlib
 import copyreg
 import importlib
 import io
@@ -437,7 +438,8 @@ class WorkerPool:
         compiled kernels, loaded here first (:func:`ensure_warm`: about 0.5 s a process)."""
         forked = self._context.get_start_method() == "fork" and self._jobs is not None
         if forked:  # loaded once here and inherited, not again in every (re)started worker
-            ensure_warm()
+            with contextlib.suppress(Exception):  # a failing warm-up: each worker's own
+                ensure_warm()  # (it dies starting, and its first job's row says so)
         started = []
         for _ in range(count):
             parent, child = self._context.Pipe()
@@ -546,7 +548,10 @@ class WorkerPool:
             message = pickle.dumps((indices, None), protocol=pickle.HIGHEST_PROTOCOL)
         else:
             message = worker.encoder.encode((indices, [job for _, job in batch]))
-        worker.conn.send_bytes(message)
+        try:
+            worker.conn.send_bytes(message)
+        except OSError:  # it died (e.g. while starting): its sentinel tells, and its first
+            pass  # job's row says so
 
     def _timeout(self) -> float | None:
         if self.time_limit_s is None:

@@ -52,14 +52,15 @@ _CHECKED: list[tuple[int, int] | None] = [None]  # the registry those were liste
 def ensure_warm() -> None:
     """:func:`warm_up` of every compiled method this process has not warmed up yet (a
     process forked after a warm-up inherits it; a method registered since, e.g. by a
-    plugin, is warmed up on the next call)."""
+    plugin, is warmed up on the next call, as is one whose warm-up raised)."""
     signature = registry_signature()
     if _CHECKED[0] == signature:  # a call per solve of a compiled method
         return
+    for name in compiled_method_names():
+        if name not in _WARMED:
+            warm_up(names=[name])  # what it raises propagates; the next call tries again
+            _WARMED.add(name)
     _CHECKED[0] = signature
-    missing = [name for name in compiled_method_names() if name not in _WARMED]
-    _WARMED.update(missing)
-    warm_up(names=missing)
 
 
 if __name__ == "__main__":

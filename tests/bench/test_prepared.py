@@ -10,6 +10,7 @@ from pathlib import Path
 
 import prepared_methods
 import pytest
+from _plugin_sources import sandbox_registry
 from prepared_methods import events
 
 from ikbench.bench.cli import overhead as overhead_cli
@@ -23,6 +24,7 @@ from ikbench.methods import parse_method_spec
 from ikbench.methods.framework.prepared import PER_SOLVE, PREPARED
 from ikbench.problems import Problem, Status, build_suite
 
+__all__ = ("sandbox_registry",)
 prepared_methods.register()
 ROBOTS = ("panda", "ur5")
 PROBLEMS_PER_ROBOT = 3
@@ -326,3 +328,27 @@ def test_a_structural_refusal_is_asked_once_per_group_and_one_of_values_for_ever
     statuses = [s.row["status"] for s, _ in solve_group(_jobs(reachable, "rtb_lm"))]
     assert asked == [p.id for p in reachable]
     assert [s == "not_applicable" for s in statuses] == [False, True, False]
+
+
+@pytest.mark.usefixtures("sandbox_registry")
+def test_a_compiled_method_whose_warm_up_fails_leaves_a_run_with_workers_going(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # the parent loads the kernels before it forks; a failure there is each worker's own,
+    # as before (it dies starting, and its jobs' rows say so), not the end of the run
+    from ikbench.methods import registered_methods
+    from ikbench.methods.framework import registry, warmup
+    from ikbench.problems import paper_problems
+
+    class BrokenKernel(registered_methods()["spring_zeta"]):  # type: ignore[misc, valid-type]
+        name = "test_broken_kernel"
+
+        def solve(self, problem: Problem) -> None:
+            raise RuntimeError("broken kernel")
+
+    registry.register_method(BrokenKernel, origin="a test")
+    monkeypatch.setattr(warmup, "_CHECKED", [None])
+    jobs = [Job(p, parse_method_spec("spring_zeta"), "paper") for p in paper_problems()[:2]]
+    solves = run_jobs(jobs, quiet=True, executor=ProcessExecutor(2))
+    assert [s.row["status"] for s in solves] == [Status.ERROR] * 2
+    assert all("worker process died" in s.row["message"] for s in solves)

@@ -196,13 +196,23 @@ def test_a_warm_up_covers_each_compiled_method_once_and_those_registered_later(m
     monkeypatch.setattr(warmup, "_CHECKED", [None])
     warmup.ensure_warm()
     warmup.ensure_warm()  # the same registry: nothing to load again
-    assert warmed == [compiled_method_names()]
+    assert warmed == [(name,) for name in compiled_method_names()]
 
     class LaterCompiled(registered_methods()["spring_zeta"]):  # type: ignore[misc, valid-type]
         name = "plugin_later_compiled"
 
     registry.register_method(LaterCompiled, origin="a test")
-    warmup.ensure_warm()
+    failing = [True]
+
+    def fails_once(names):
+        warmed.append(tuple(names))
+        if failing.pop() if failing else False:
+            raise RuntimeError("broken kernel")
+
+    monkeypatch.setattr(warmup, "warm_up", fails_once)
+    with pytest.raises(RuntimeError, match="broken kernel"):
+        warmup.ensure_warm()
+    warmup.ensure_warm()  # a failed warm-up is tried again, then holds
     warmup.ensure_warm()
     assert "plugin_later_compiled" in compiled_method_names()
-    assert warmed[1:] == [("plugin_later_compiled",)]
+    assert warmed[len(compiled_method_names()) - 1 :] == [("plugin_later_compiled",)] * 2
