@@ -12,6 +12,7 @@ says ``compiled=True``, in the order of :func:`compiled_method_names`."""
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Sequence
 
@@ -47,6 +48,8 @@ def warm_up(problem: Problem | None = None, names: Sequence[str] | None = None) 
 
 _WARMED: set[str] = set()  # the compiled methods this process has warmed up (or inherited)
 _CHECKED: list[tuple[int, int] | None] = [None]  # the registry those were listed from
+_WARMING = [False]  # a warm-up is running (its solves' prepare calls ensure_warm again)
+_LOCK = threading.RLock()
 
 
 def ensure_warm() -> None:
@@ -56,11 +59,18 @@ def ensure_warm() -> None:
     signature = registry_signature()
     if _CHECKED[0] == signature:  # a call per solve of a compiled method
         return
-    for name in compiled_method_names():
-        if name not in _WARMED:
-            warm_up(names=[name])  # what it raises propagates; the next call tries again
-            _WARMED.add(name)
-    _CHECKED[0] = signature
+    with _LOCK:  # another thread waits for the warm-up; this one's own solves pass
+        if _WARMING[0] or _CHECKED[0] == signature:
+            return
+        _WARMING[0] = True
+        try:
+            for name in compiled_method_names():
+                if name not in _WARMED:
+                    warm_up(names=[name])  # what it raises propagates; tried again next call
+                    _WARMED.add(name)
+            _CHECKED[0] = signature
+        finally:
+            _WARMING[0] = False
 
 
 if __name__ == "__main__":

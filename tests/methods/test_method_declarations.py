@@ -216,3 +216,12 @@ def test_a_warm_up_covers_each_compiled_method_once_and_those_registered_later(m
     warmup.ensure_warm()
     assert "plugin_later_compiled" in compiled_method_names()
     assert warmed[len(compiled_method_names()) - 1 :] == [("plugin_later_compiled",)] * 2
+
+
+def test_a_warm_up_from_a_fresh_process_state_loads_every_compiled_method(monkeypatch):
+    # for real: each warm-up solve's prepare calls ensure_warm again, which must return
+    monkeypatch.setattr(warmup, "_WARMED", set())
+    monkeypatch.setattr(warmup, "_CHECKED", [None])
+    warmup.ensure_warm()
+    assert warmup._WARMED == set(compiled_method_names())
+    assert warmup._CHECKED == [registry.registry_signature()] and not warmup._WARMING[0]
