@@ -17,15 +17,17 @@ import time
 from collections.abc import Sequence
 
 from ikbench.methods.framework.interface import method_info
-from ikbench.methods.framework.registry import registry_signature
-from ikbench.problems import Problem
+from ikbench.methods.framework.registry import (
+    parse_method_spec,
+    registered_methods,
+    registry_signature,
+)
+from ikbench.problems import Problem, evaluate, paper_problems
 
 
 def compiled_method_names() -> tuple[str, ...]:
     """The registered methods that declare compiled kernels, tightest speed goal first
     (registration order among equal goals; a method without a goal last)."""
-    from ikbench.methods.framework.registry import registered_methods
-
     compiled = [(n, method_info(c)) for n, c in registered_methods().items()]
     compiled = [(n, info) for n, info in compiled if info.compiled]
     compiled.sort(key=lambda item: math.inf if item[1].speed_goal is None else item[1].speed_goal)
@@ -36,9 +38,6 @@ def warm_up(problem: Problem | None = None, names: Sequence[str] | None = None) 
     """Solve ``problem`` (default: paper Test 1) once with each compiled method (or those
     of ``names``), and judge each result with the common evaluator (whose kernel every
     solve's verdict runs); the seconds it took."""
-    from ikbench.methods.framework.registry import parse_method_spec
-    from ikbench.problems import evaluate, paper_problems
-
     start = time.perf_counter()
     problem = problem or paper_problems()[0]
     for name in compiled_method_names() if names is None else names:
