@@ -196,10 +196,14 @@ def chunk_sizes(n_jobs: int, workers: int) -> list[int]:
     return [size] * full + ([rest] if rest else [])
 
 
+NEVER_S = 10.0 * 365 * 24 * 3600  # a delay longer than any run, in seconds
+
+
 @contextmanager
 def local_cluster(workers: int = 2) -> Iterator[Any]:
     """A Dask LocalCluster on 127.0.0.1 only: ``workers`` processes of one thread, no
-    dashboard, retries a task once after a worker death, closed on exit.
+    dashboard, retries a task once after a worker death, keeps every nanny (which restarts
+    its worker after each death) however often its worker dies, closed on exit.
 
     Its scheduler and nannies run in this process; each worker process watches this one
     and ends with it (:func:`ikbench.bench.processes.dask_setup`, a Dask preload loaded
@@ -208,8 +212,16 @@ def local_cluster(workers: int = 2) -> Iterator[Any]:
     import dask
     from distributed import LocalCluster
 
+    config = {
+        "distributed.scheduler.allowed-failures": 1,
+        # after a worker's removal Dask waits this long and, if no worker of that name is on
+        # the scheduler at that moment, closes its nanny for good: a worker that crashes
+        # again and again (a segfaulting method) is often between a death and its restart
+        # then, and the cluster lost its workers one by one; the nannies restart them
+        "distributed.deploy.lost-worker-timeout": NEVER_S,
+    }
     with (
-        dask.config.set({"distributed.scheduler.allowed-failures": 1}),
+        dask.config.set(config),
         LocalCluster(
             n_workers=workers,
             threads_per_worker=1,

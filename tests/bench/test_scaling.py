@@ -240,6 +240,29 @@ def test_a_dask_worker_crash_becomes_an_error_row(dask_address: str) -> None:
     assert (frame["status"][1::2] == Status.CONVERGED).all(), outcomes
 
 
+@pytest.mark.slow
+@pytest.mark.distributed
+def test_a_local_cluster_keeps_its_workers_however_long_one_is_down(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Dask closes a worker's nanny for good when no worker of its name is back
+    ``lost-worker-timeout`` after a removal: with a worker that dies again and again, the
+    cluster lost its workers one by one (and the run stopped without any). The local
+    cluster keeps them, whatever that setting says around it."""
+    import dask
+
+    monkeypatch.setattr(executors, "NO_WORKER_TIMEOUT_S", 30.0)  # fail soon without them
+    jobs = paper_jobs("test_segfault", "spring_zeta")[:2]
+    with (
+        dask.config.set({"distributed.deploy.lost-worker-timeout": "10ms"}),
+        local_cluster(1) as cluster,
+    ):
+        executor = DaskExecutor(cluster.scheduler_address)
+        frame = results_frame(s.row for s in run_jobs(jobs, quiet=True, executor=executor))
+        assert len(cluster.workers) == 1
+    assert list(frame["status"]) == [Status.ERROR, Status.CONVERGED], list(frame["message"])
+
+
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS_DIR), str(REPO)])}
 STATE_TIMEOUT_S = 120.0  # only a broken run takes this long to reach a state
 
