@@ -230,6 +230,9 @@ def local_cluster(workers: int = 2) -> Iterator[Any]:
             scheduler_port=0,
             dashboard_address=None,
             worker_dashboard_address=None,
+            # the scheduler's HTTP endpoints (health, metrics) on a free port, not on
+            # Dask's 8787, which another cluster (a second run, a notebook's) may hold
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
             # how long a nanny waits for the worker it (re)starts: after a crash, a fresh
             # interpreter on a loaded machine took over 30 s, and the nanny then closed for
             # good; orphans are not a concern (each worker watches this process)
