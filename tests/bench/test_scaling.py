@@ -242,16 +242,14 @@ def test_a_dask_worker_crash_becomes_an_error_row(dask_address: str) -> None:
 
 @pytest.mark.slow
 @pytest.mark.distributed
-def test_a_local_cluster_keeps_its_workers_however_long_one_is_down(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
+def test_a_local_cluster_keeps_its_workers_however_long_one_is_down() -> None:
     """Dask closes a worker's nanny for good when no worker of its name is back
     ``lost-worker-timeout`` after a removal: with a worker that dies again and again, the
     cluster lost its workers one by one (and the run stopped without any). The local
-    cluster keeps them, whatever that setting says around it."""
+    cluster keeps them, whatever that setting says around it (without, this run stops
+    after :data:`~ikbench.bench.run.executors.NO_WORKER_TIMEOUT_S`)."""
     import dask
 
-    monkeypatch.setattr(executors, "NO_WORKER_TIMEOUT_S", 30.0)  # fail soon without them
     jobs = paper_jobs("test_segfault", "spring_zeta")[:2]
     with (
         dask.config.set({"distributed.deploy.lost-worker-timeout": "10ms"}),
