@@ -197,25 +197,25 @@ def test_a_warm_up_covers_each_compiled_method_once_and_those_registered_later(m
     warmup.ensure_warm()
     warmup.ensure_warm()  # the same registry: nothing to load again
     assert warmed == [(name,) for name in compiled_method_names()]
+    before = len(warmed)
 
     class LaterCompiled(registered_methods()["spring_zeta"]):  # type: ignore[misc, valid-type]
         name = "plugin_later_compiled"
 
     registry.register_method(LaterCompiled, origin="a test")
-    failing = [True]
 
-    def fails_once(names):
+    def fails_the_first_time(names):
         warmed.append(tuple(names))
-        if failing.pop() if failing else False:
+        if len(warmed) == before + 1:
             raise RuntimeError("broken kernel")
 
-    monkeypatch.setattr(warmup, "warm_up", fails_once)
+    monkeypatch.setattr(warmup, "warm_up", fails_the_first_time)
     with pytest.raises(RuntimeError, match="broken kernel"):
         warmup.ensure_warm()
     warmup.ensure_warm()  # a failed warm-up is tried again, then holds
     warmup.ensure_warm()
     assert "plugin_later_compiled" in compiled_method_names()
-    assert warmed[len(compiled_method_names()) - 1 :] == [("plugin_later_compiled",)] * 2
+    assert warmed[before:] == [("plugin_later_compiled",)] * 2
 
 
 def test_a_warm_up_from_a_fresh_process_state_loads_every_compiled_method(monkeypatch):
