@@ -5,7 +5,12 @@ stopping rule, loop and joint limits: :mod:`ikbench.methods.adapters.rtb_model`.
 
 from __future__ import annotations
 
-from ikbench.methods.adapters.rtb_model import RtbMethod, loop_parameters, pinv_parameters
+from ikbench.methods.adapters.rtb_model import (
+    RTB_IMPORTS,
+    RtbMethod,
+    loop_parameters,
+    pinv_parameters,
+)
 from ikbench.methods.framework.interface import EVERY_SUITE, MethodInfo
 
 
@@ -16,6 +21,7 @@ class RtbGn(RtbMethod):
     description = "Robotics Toolbox ik_GN (C++ Gauss-Newton), one pose, own loop"
     info = MethodInfo(
         role="peer",
+        imports=RTB_IMPORTS,
         rank=100,
         suites=(EVERY_SUITE,),
     )

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ikbench.methods.adapters.rtb_model import RtbMethod, loop_parameters
+from ikbench.methods.adapters.rtb_model import RTB_IMPORTS, RtbMethod, loop_parameters
 from ikbench.methods.framework.interface import EVERY_SUITE, MethodInfo, Parameter
 
 LM_METHODS = ("chan", "sugihara", "wampler")
@@ -30,6 +30,7 @@ class RtbLm(RtbMethod):
     description = "Robotics Toolbox ik_LM (C++ Levenberg-Marquardt), one pose, own loop"
     info = MethodInfo(
         role="peer",
+        imports=RTB_IMPORTS,
         rank=80,
         suites={EVERY_SUITE: ("rtb_lm", "rtb_lm:method=sugihara", "rtb_lm:method=wampler")},
     )

@@ -6,7 +6,12 @@ joint limits: :mod:`ikbench.methods.adapters.rtb_model`.
 
 from __future__ import annotations
 
-from ikbench.methods.adapters.rtb_model import RtbMethod, loop_parameters, pinv_parameters
+from ikbench.methods.adapters.rtb_model import (
+    RTB_IMPORTS,
+    RtbMethod,
+    loop_parameters,
+    pinv_parameters,
+)
 from ikbench.methods.framework.interface import EVERY_SUITE, MethodInfo
 
 
@@ -17,6 +22,7 @@ class RtbNr(RtbMethod):
     description = "Robotics Toolbox ik_NR (C++ Newton-Raphson), one pose, own loop"
     info = MethodInfo(
         role="peer",
+        imports=RTB_IMPORTS,
         rank=90,
         suites=(EVERY_SUITE,),
     )

@@ -21,7 +21,7 @@ from ikbench.bench.run.pipeline import plan
 from ikbench.bench.run.plan import Selection
 from ikbench.bench.run.rows import warm_variant_columns
 from ikbench.bench.run.solve import SOLVERS
-from ikbench.methods.framework.warmup import ensure_warm
+from ikbench.methods.framework.warmup import ensure_warm, preload_imports
 from ikbench.problems.exceptions import IkBenchError
 
 
@@ -81,6 +81,7 @@ def serial_figure(jobs: Sequence[Job], *, quiet: bool, description: str) -> Over
         return measure_overhead(jobs, SerialExecutor(), quiet=quiet, description=description)
     _SERIAL_JOBS[:] = jobs
     warm_variant_columns(jobs)  # as workers
+    preload_imports(job.variant.name for job in jobs)  # as the pool does before it forks
     try:
         with process_pool(1) as pool:
             return pool.submit(_serial_in_child, quiet, description).result()

@@ -64,7 +64,7 @@ from ikbench.bench.run.rows import warm_variant_columns
 from ikbench.bench.run.solve import GROUP_JOBS, SOLVERS, solve_group, unfinished
 from ikbench.bench.run.store import encode_row
 from ikbench.methods import load_plugins, register_method, registered_methods
-from ikbench.methods.framework.warmup import ensure_warm
+from ikbench.methods.framework.warmup import ensure_warm, preload_imports
 from ikbench.problems import Robot, Status
 
 
@@ -435,11 +435,13 @@ class WorkerPool:
     def _start_workers(self, count: int) -> list[_Worker]:
         """``count`` new workers, started together and then awaited (their set-up runs in
         parallel). A forked worker inherits the jobs, and is then sent indices only, and the
-        compiled kernels, loaded here first (:func:`ensure_warm`: about 0.5 s a process)."""
+        compiled kernels, loaded here first (:func:`ensure_warm`: about 0.5 s a process), and the
+        modules the jobs' methods declare slow to import (:func:`preload_imports`)."""
         forked = self._context.get_start_method() == "fork" and self._jobs is not None
         if forked:  # loaded once here and inherited, not again in every (re)started worker
             with contextlib.suppress(Exception):  # a failing warm-up: each worker's own
                 ensure_warm()  # (it dies starting, and its first job's row says so)
+            preload_imports(self._method_names())
         started = []
         for _ in range(count):
             parent, child = self._context.Pipe()
@@ -456,6 +458,11 @@ class WorkerPool:
         for worker in started:
             _await_ready(worker.conn)
         return started
+
+    def _method_names(self) -> list[str]:
+        """The methods of the jobs this pool runs, each once."""
+        jobs = self._jobs or ()
+        return list({id(job.variant): job.variant.name for job in jobs}.values())
 
     def _stop(self, worker: _Worker, *, kill: bool) -> None:
         if kill:

@@ -85,6 +85,9 @@ def seed_c_rand(seed: int = RAND_SEED) -> None:
     _LIBC.srand(ctypes.c_uint(seed))
 
 
+# imported at the first solve (0.5-1.4 s): a run imports it before it forks its workers
+RTB_IMPORTS = ("roboticstoolbox", "roboticstoolbox.models.URDF.URDFRobot")
+
 _ETS: weakref.WeakKeyDictionary[Robot, dict[str, Any]] = weakref.WeakKeyDictionary()
 
 

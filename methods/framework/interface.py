@@ -109,6 +109,11 @@ class MethodInfo:
             Python loop, e.g. mink), None (not QP-based). With ``capabilities.priorities``
             it picks the opponent of the verdict's line on the proposed method against the
             fastest native QP-based method with strict priorities.
+        imports: Modules its solves import that take long to import (the Robotics
+            Toolbox: 0.5-1.4 s), by dotted name. A run imports them in its process before
+            it forks the worker processes, which inherit them instead of each importing
+            them again at its first solve and after every restart
+            (:func:`ikbench.methods.framework.warmup.preload_imports`).
     """
 
     role: str = "other"
@@ -119,6 +124,7 @@ class MethodInfo:
     speed_goal: float | None = None
     threads: int = 1
     qp: str | None = None
+    imports: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.role not in ROLES:
@@ -136,6 +142,7 @@ class MethodInfo:
             raise MethodParameterError(f"threads must be an int >= 1, got {self.threads!r}")
         if self.qp not in QP_KINDS:
             raise MethodParameterError(f"qp must be one of {QP_KINDS}, got {self.qp!r}")
+        object.__setattr__(self, "imports", _module_names(self.imports))
 
     @property
     def suite_specs(self) -> Mapping[str, tuple[str, ...]]:
@@ -154,6 +161,18 @@ class MethodInfo:
         else:
             return ()
         return specs or (name,)
+
+
+def _module_names(imports: object) -> tuple[str, ...]:
+    """``imports`` as a tuple of dotted module names (:attr:`MethodInfo.imports`)."""
+    if isinstance(imports, str) or not isinstance(imports, Sequence):
+        raise MethodParameterError(
+            f"imports: a sequence of module names, not the {type(imports).__name__} {imports!r}"
+        )
+    for name in imports:
+        if not isinstance(name, str) or not all(part.isidentifier() for part in name.split(".")):
+            raise MethodParameterError(f"imports: {name!r} is not a dotted module name")
+    return tuple(imports)
 
 
 DEFAULT_INFO = MethodInfo()

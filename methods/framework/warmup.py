@@ -7,17 +7,24 @@ by the parent process before it forks them, so that forked workers inherit the l
 kernels instead of each loading them again).
 
 The compiled methods are those whose :class:`~ikbench.methods.framework.interface.MethodInfo`
-says ``compiled=True``, in the order of :func:`compiled_method_names`."""
+says ``compiled=True``, in the order of :func:`compiled_method_names`.
+
+The modules a method declares slow to import (``MethodInfo.imports``) are imported by the
+parent before it forks (:func:`preload_imports`), for the same reason."""
 
 from __future__ import annotations
 
+import contextlib
+import importlib
 import math
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 from ikbench.methods.framework.interface import method_info
 from ikbench.methods.framework.registry import (
+    UnknownMethodError,
+    get_method_class,
     parse_method_spec,
     registered_methods,
     registry_signature,
@@ -70,6 +77,23 @@ def ensure_warm() -> None:
             _CHECKED[0] = signature
         finally:
             _WARMING[0] = False
+
+
+def preload_imports(names: Iterable[str]) -> None:
+    """Import the modules the methods ``names`` declare slow to import
+    (:attr:`~ikbench.methods.framework.interface.MethodInfo.imports`), so that the processes
+    forked after this inherit them (the Robotics Toolbox takes 0.5-1.4 s to import, in every
+    worker at its first solve and again after every restart). A method this process does
+    not know, or a module that fails to import, is skipped: its solves import it themselves
+    and their rows say what failed."""
+    for name in dict.fromkeys(names):
+        try:
+            modules = method_info(get_method_class(name)).imports
+        except UnknownMethodError:
+            continue
+        for module in modules:
+            with contextlib.suppress(Exception):
+                importlib.import_module(module)
 
 
 if __name__ == "__main__":

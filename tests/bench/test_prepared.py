@@ -352,3 +352,46 @@ def test_a_compiled_method_whose_warm_up_fails_leaves_a_run_with_workers_going(
     solves = run_jobs(jobs, quiet=True, executor=ProcessExecutor(2))
     assert [s.row["status"] for s in solves] == [Status.ERROR] * 2
     assert all("worker process died" in s.row["message"] for s in solves)
+
+
+@pytest.mark.usefixtures("sandbox_registry")
+def test_forked_workers_inherit_the_modules_their_methods_declare_slow_to_import(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # imported once, in the parent before it forks: each worker finds it imported there
+    import multiprocessing
+    import os
+    import sys
+
+    import numpy as np
+
+    from ikbench.methods import MethodInfo
+    from ikbench.methods.framework import registry
+    from ikbench.problems import Result, paper_problems
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("workers are forked only where processes fork")
+    (tmp_path / "pid_recording_module.py").write_text("import os\nIMPORTED_IN = os.getpid()\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "pid_recording_module", raising=False)
+
+    class ImportsSlowly:
+        name = "test_imports_slowly"
+        parameters: dict = {}
+        info = MethodInfo(imports=("pid_recording_module",))
+
+        def solve(self, problem: Problem) -> Result:
+            import pid_recording_module
+
+            message = f"imported in {pid_recording_module.IMPORTED_IN}, solved in {os.getpid()}"
+            return Result(
+                q=np.array(problem.q0), status=Status.MAX_ITER, iterations=0, message=message
+            )
+
+    registry.register_method(ImportsSlowly, origin="a test")
+    jobs = [Job(p, parse_method_spec("test_imports_slowly"), "paper") for p in paper_problems()]
+    solves = run_jobs(jobs, quiet=True, executor=ProcessExecutor(2))
+    messages = [s.row["message"] for s in solves]
+    assert all(m.startswith(f"imported in {os.getpid()}, solved in ") for m in messages)
+    assert f"solved in {os.getpid()}" not in " ".join(messages)  # in the workers
+    monkeypatch.delitem(sys.modules, "pid_recording_module")

@@ -225,3 +225,42 @@ def test_a_warm_up_from_a_fresh_process_state_loads_every_compiled_method(monkey
     warmup.ensure_warm()
     assert warmup._WARMED == set(compiled_method_names())
     assert warmup._CHECKED == [registry.registry_signature()] and not warmup._WARMING[0]
+
+
+@pytest.mark.parametrize(
+    ("imports", "message"),
+    [
+        ("roboticstoolbox", "a sequence of module names, not the str"),
+        (("roboticstoolbox", 3), "3 is not a dotted module name"),
+        (("robotics toolbox",), "'robotics toolbox' is not a dotted module name"),
+        (("roboticstoolbox.",), "is not a dotted module name"),
+    ],
+)
+def test_declared_imports_must_be_module_names(imports, message):
+    with pytest.raises(MethodParameterError, match=f"imports: .*{message}"):
+        MethodInfo(imports=imports)
+
+
+@pytest.mark.usefixtures("sandbox_registry")
+def test_preload_imports_the_declared_modules_and_skips_what_it_cannot(tmp_path, monkeypatch):
+    (tmp_path / "slow_peer_module.py").write_text("LOADED = True\n")
+    (tmp_path / "broken_peer_module.py").write_text("raise RuntimeError('broken at import')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+
+    class Declares:
+        name = "plugin_declares_imports"
+        parameters: dict = {}
+        info = MethodInfo(imports=("broken_peer_module", "absent_peer_module", "slow_peer_module"))
+
+    registry.register_method(Declares, origin="a test")
+    warmup.preload_imports(["plugin_declares_imports", "no_such_method", "spring_zeta"])
+    import sys
+
+    assert "slow_peer_module" in sys.modules  # after the two that fail
+    assert "broken_peer_module" not in sys.modules and "absent_peer_module" not in sys.modules
+    monkeypatch.delitem(sys.modules, "slow_peer_module")
+
+
+def test_the_toolbox_methods_declare_the_toolbox_slow_to_import():
+    for name in ("rtb_lm", "rtb_nr", "rtb_gn"):
+        assert "roboticstoolbox" in method_info(registered_methods()[name]).imports
