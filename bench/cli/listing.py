@@ -44,6 +44,7 @@ def _declared(info: MethodInfo) -> str:
     parts += ["compiled"] if info.compiled else []
     parts += [f"speed goal {info.speed_goal:g}x floor"] if info.speed_goal else []
     parts += [f"{info.threads} threads per solve (own phase)"] if info.threads > 1 else []
+    parts += [f"imported before workers fork: {', '.join(info.imports)}"] if info.imports else []
     return "; ".join(parts)
 
 

@@ -261,6 +261,12 @@ def test_preload_imports_the_declared_modules_and_skips_what_it_cannot(tmp_path,
     monkeypatch.delitem(sys.modules, "slow_peer_module")
 
 
-def test_the_toolbox_methods_declare_the_toolbox_slow_to_import():
+def test_the_toolbox_methods_declare_the_toolbox_slow_to_import(capsys):
     for name in ("rtb_lm", "rtb_nr", "rtb_gn"):
         assert "roboticstoolbox" in method_info(registered_methods()[name]).imports
+    assert main(["list"]) == 0
+    listing = capsys.readouterr().out
+    entry = listing[listing.index("  rtb_lm:") :].splitlines()[1]
+    assert "imported before workers fork: roboticstoolbox," in entry
+    spring = listing[listing.index("  spring_zeta:") :].splitlines()[1]
+    assert "imported before" not in spring
