@@ -395,3 +395,44 @@ def test_forked_workers_inherit_the_modules_their_methods_declare_slow_to_import
     assert all(m.startswith(f"imported in {os.getpid()}, solved in ") for m in messages)
     assert f"solved in {os.getpid()}" not in " ".join(messages)  # in the workers
     monkeypatch.delitem(sys.modules, "pid_recording_module")
+
+
+@pytest.mark.slow
+@pytest.mark.usefixtures("sandbox_registry")
+def test_a_slow_declared_import_does_not_count_against_the_time_limit(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the Toolbox's import (0.5-1.4 s) counted in a worker's first Toolbox solve, and a
+    # --time-limit of 0.5 s made every such solve a timeout; imported before the fork, no
+    # worker pays it
+    import multiprocessing
+    import sys
+
+    import numpy as np
+
+    from ikbench.methods import MethodInfo
+    from ikbench.methods.framework import registry
+    from ikbench.problems import Result, paper_problems
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        pytest.skip("workers are forked only where processes fork")
+    (tmp_path / "slow_to_import_module.py").write_text("import time\ntime.sleep(1.5)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "slow_to_import_module", raising=False)
+
+    class ImportsVerySlowly:
+        name = "test_imports_very_slowly"
+        parameters: dict = {}
+        info = MethodInfo(imports=("slow_to_import_module",))
+
+        def solve(self, problem: Problem) -> Result:
+            import slow_to_import_module  # noqa: F401
+
+            return Result(q=np.array(problem.q0), status=Status.MAX_ITER, iterations=0)
+
+    registry.register_method(ImportsVerySlowly, origin="a test")
+    spec = parse_method_spec("test_imports_very_slowly")
+    jobs = [Job(p, spec, "paper") for p in paper_problems()[:3]]
+    solves = run_jobs(jobs, quiet=True, executor=ProcessExecutor(1, time_limit_s=1.0))
+    assert [s.row["status"] for s in solves] == [Status.MAX_ITER] * 3
+    monkeypatch.delitem(sys.modules, "slow_to_import_module")
