@@ -354,13 +354,13 @@ def test_a_compiled_method_whose_warm_up_fails_leaves_a_run_with_workers_going(
     assert all("worker process died" in s.row["message"] for s in solves)
 
 
-@pytest.mark.usefixtures("sandbox_registry")
-def test_forked_workers_inherit_the_modules_their_methods_declare_slow_to_import(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    # imported once, in the parent before it forks: each worker finds it imported there
+def _method_importing(
+    module_source: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> list[Job]:
+    """Jobs of a method registered now that declares, and imports in its solve, a module of
+    ``module_source`` (put on the path here, and not imported yet); each row's message is
+    the module's ``MESSAGE()``, if it has one. Skips where workers are not forked."""
     import multiprocessing
-    import os
     import sys
 
     import numpy as np
@@ -371,30 +371,43 @@ def test_forked_workers_inherit_the_modules_their_methods_declare_slow_to_import
 
     if "fork" not in multiprocessing.get_all_start_methods():
         pytest.skip("workers are forked only where processes fork")
-    (tmp_path / "pid_recording_module.py").write_text("import os\nIMPORTED_IN = os.getpid()\n")
+    (tmp_path / "declared_slow_module.py").write_text(module_source)
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.delitem(sys.modules, "pid_recording_module", raising=False)
+    monkeypatch.delitem(sys.modules, "declared_slow_module", raising=False)
 
     class ImportsSlowly:
         name = "test_imports_slowly"
         parameters: dict = {}
-        info = MethodInfo(imports=("pid_recording_module",))
+        info = MethodInfo(imports=("declared_slow_module",))
 
         def solve(self, problem: Problem) -> Result:
-            import pid_recording_module
+            import declared_slow_module as module
 
-            message = f"imported in {pid_recording_module.IMPORTED_IN}, solved in {os.getpid()}"
-            return Result(
-                q=np.array(problem.q0), status=Status.MAX_ITER, iterations=0, message=message
-            )
+            message = module.MESSAGE() if hasattr(module, "MESSAGE") else ""
+            q0 = np.array(problem.q0)
+            return Result(q=q0, status=Status.MAX_ITER, iterations=0, message=message)
 
     registry.register_method(ImportsSlowly, origin="a test")
-    jobs = [Job(p, parse_method_spec("test_imports_slowly"), "paper") for p in paper_problems()]
-    solves = run_jobs(jobs, quiet=True, executor=ProcessExecutor(2))
-    messages = [s.row["message"] for s in solves]
+    spec = parse_method_spec("test_imports_slowly")
+    jobs = [Job(p, spec, "paper") for p in paper_problems()[:3]]
+    return jobs
+
+
+@pytest.mark.usefixtures("sandbox_registry")
+def test_forked_workers_inherit_the_modules_their_methods_declare_slow_to_import(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # imported once, in the parent before it forks: each worker finds it imported there
+    import os
+    import sys
+
+    source = "import os\nIMPORTED_IN = os.getpid()\n"
+    source += "def MESSAGE():\n    return f'imported in {IMPORTED_IN}, solved in {os.getpid()}'\n"
+    jobs = _method_importing(source, tmp_path, monkeypatch)
+    messages = [s.row["message"] for s in run_jobs(jobs, quiet=True, executor=ProcessExecutor(2))]
     assert all(m.startswith(f"imported in {os.getpid()}, solved in ") for m in messages)
     assert f"solved in {os.getpid()}" not in " ".join(messages)  # in the workers
-    monkeypatch.delitem(sys.modules, "pid_recording_module")
+    monkeypatch.delitem(sys.modules, "declared_slow_module")
 
 
 @pytest.mark.slow
@@ -405,34 +418,9 @@ def test_a_slow_declared_import_does_not_count_against_the_time_limit(
     # the Toolbox's import (0.5-1.4 s) counted in a worker's first Toolbox solve, and a
     # --time-limit of 0.5 s made every such solve a timeout; imported before the fork, no
     # worker pays it
-    import multiprocessing
     import sys
 
-    import numpy as np
-
-    from ikbench.methods import MethodInfo
-    from ikbench.methods.framework import registry
-    from ikbench.problems import Result, paper_problems
-
-    if "fork" not in multiprocessing.get_all_start_methods():
-        pytest.skip("workers are forked only where processes fork")
-    (tmp_path / "slow_to_import_module.py").write_text("import time\ntime.sleep(1.5)\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.delitem(sys.modules, "slow_to_import_module", raising=False)
-
-    class ImportsVerySlowly:
-        name = "test_imports_very_slowly"
-        parameters: dict = {}
-        info = MethodInfo(imports=("slow_to_import_module",))
-
-        def solve(self, problem: Problem) -> Result:
-            import slow_to_import_module  # noqa: F401
-
-            return Result(q=np.array(problem.q0), status=Status.MAX_ITER, iterations=0)
-
-    registry.register_method(ImportsVerySlowly, origin="a test")
-    spec = parse_method_spec("test_imports_very_slowly")
-    jobs = [Job(p, spec, "paper") for p in paper_problems()[:3]]
+    jobs = _method_importing("import time\ntime.sleep(1.5)\n", tmp_path, monkeypatch)
     solves = run_jobs(jobs, quiet=True, executor=ProcessExecutor(1, time_limit_s=1.0))
     assert [s.row["status"] for s in solves] == [Status.MAX_ITER] * 3
-    monkeypatch.delitem(sys.modules, "slow_to_import_module")
+    monkeypatch.delitem(sys.modules, "declared_slow_module")
