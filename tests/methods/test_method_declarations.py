@@ -9,6 +9,7 @@ import contextlib
 import importlib
 import io
 import json
+import sys
 import textwrap
 from importlib import metadata
 from pathlib import Path
@@ -254,8 +255,6 @@ def test_preload_imports_the_declared_modules_and_skips_what_it_cannot(tmp_path,
 
     registry.register_method(Declares, origin="a test")
     warmup.preload_imports(["plugin_declares_imports", "no_such_method", "spring_zeta"])
-    import sys
-
     assert "slow_peer_module" in sys.modules  # after the two that fail
     assert "broken_peer_module" not in sys.modules and "absent_peer_module" not in sys.modules
     monkeypatch.delitem(sys.modules, "slow_peer_module")
