@@ -35,6 +35,7 @@ from ikbench.problems.compiled import (
 )
 from ikbench.problems.problem import Problem
 from ikbench.problems.robot import Robot
+from ikbench.problems.stopping import StoppingRule
 from ikbench.problems.target import Target
 
 # Slots of a stack's packed buffers (see ikbench.problems.compiled.Packed).
@@ -105,21 +106,29 @@ class TaskStack:
             self.packed.view(slot)
             for slot in (LEVEL_ENERGY, POSITION_ERROR, ORIENTATION_ERROR, AXIS_ERROR)
         )
+        self._query_index = self._query_positions()
+
+    def _query_positions(self) -> np.ndarray:
+        """Where :func:`query_values` go in ``floats``, value by value: per target its
+        desired rotation (if it has one) and position, then every row's spring, then the
+        three tolerance values (what :meth:`set_query` writes, in that order)."""
+        header = self.ints
+        desired, spring, tolerance = (header[2 * slot] for slot in (DESIRED, SPRING, TOLERANCE))
+        index: list[int] = []
+        for i, t in enumerate(self.targets):
+            first = desired + 12 * i  # a target's desired row: its rotation (9), its position
+            index += range(first if t.rotation is not None else first + 9, first + 12)
+        index += range(spring, spring + self.n_rows)
+        index += range(tolerance, tolerance + 3)
+        return np.array(index, dtype=np.intp)
 
     def set_query(self, problem: Problem) -> None:
         """Make the stack that of ``problem``, a problem of the same structure (same robot,
         target frames, levels and orientation flags, same kind of stopping rule): its desired
-        poses, springs and tolerance values. No array is created."""
+        poses, springs and tolerance values, in one indexed write of the problem's
+        :func:`query_values` (made once per problem object)."""
         self.targets, self.stopping = problem.targets, problem.stopping
-        for i, t in enumerate(problem.targets):
-            self._desired_position[i][:] = t.position
-            forces, torques = self._spring_rows[i]
-            forces[:] = t.kf
-            if t.rotation is not None:
-                self._desired_rotation[i][:] = t.rotation
-                torques[:] = t.km
-        rule = problem.stopping
-        self.set_tolerances(rule.energy_tol, rule.position_tol, rule.orientation_tol_rad)
+        self.floats[self._query_index] = query_values(problem)
 
     def set_targets(
         self,
@@ -197,6 +206,44 @@ class TaskStack:
         orientation error (rad; 0 for a position-only target), shape (2 T,)."""
         energy, position, orientation, axes = self._judged
         return energy.copy(), position.copy(), orientation.copy(), axes.copy()
+
+
+QUERIES_KEPT = 4096  # problems' query values kept per process (all forgotten beyond)
+_QUERIES: dict[int, tuple[tuple[Target, ...], StoppingRule, np.ndarray]] = {}
+
+
+def query_values(problem: Problem) -> np.ndarray:
+    """The values a stack of ``problem``'s structure takes for its query (the order of
+    :meth:`TaskStack._query_positions`): per target its desired rotation (row by row, if
+    it has one) and position (length unit), then K_f on each target's 3 position rows and
+    K_m on its 3 orientation rows, then the stopping rule's energy, position and orientation
+    (rad) tolerances (NaN: unset). Made once per targets and stopping rule: the problems of
+    one job's starts share them, as do the jobs of every method on one problem."""
+    targets, rule = problem.targets, problem.stopping
+    kept = _QUERIES.get(id(targets))
+    if kept is not None and kept[0] is targets and kept[1] is rule:
+        return kept[2]
+    if len(_QUERIES) >= QUERIES_KEPT:
+        _QUERIES.clear()
+    values = _query_values(problem)
+    _QUERIES[id(targets)] = (targets, rule, values)  # holding targets keeps its id theirs
+    return values
+
+
+def _query_values(problem: Problem) -> np.ndarray:
+    values: list[float] = []
+    for t in problem.targets:
+        if t.rotation is not None:
+            values += np.asarray(t.rotation, dtype=float).ravel().tolist()
+        values += np.asarray(t.position, dtype=float).tolist()
+    for t in problem.targets:
+        values += [t.kf] * 3 + ([t.km] * 3 if t.rotation is not None else [])
+    rule = problem.stopping
+    tolerances = (rule.energy_tol, rule.position_tol, rule.orientation_tol_rad)
+    values += [math.nan if value is None else value for value in tolerances]
+    array = np.array(values, dtype=float)
+    array.flags.writeable = False
+    return array
 
 
 _TEMPLATES: dict[int, tuple[Packed, list[int]]] = {}

@@ -28,6 +28,9 @@ class Target:
         km: Torsion spring constant K_m, energy per squared radian.
         level: Priority level, 0 = highest. Levels must be contiguous from 0 in a problem.
         name: Optional label used in reports.
+
+    The arrays are read-only copies of those given (a target does not change after it is
+    made; to move a target, make a new one).
     """
 
     frame: str
@@ -45,7 +48,7 @@ class Target:
         """Check every field; raise :class:`ProblemDefinitionError` naming ``where.field``."""
         if not isinstance(self.frame, str) or not self.frame:
             raise ProblemDefinitionError(f"{where}.frame", "must be a non-empty frame name")
-        position = np.asarray(self.position, dtype=float)
+        position = _frozen_array(self.position)
         if position.shape != (3,):
             raise ProblemDefinitionError(
                 f"{where}.position", f"must have 3 components, got shape {position.shape}"
@@ -54,7 +57,7 @@ class Target:
             raise ProblemDefinitionError(f"{where}.position", f"must be finite, got {position}")
         object.__setattr__(self, "position", position)
         if self.rotation is not None:
-            rotation = np.asarray(self.rotation, dtype=float)
+            rotation = _frozen_array(self.rotation)
             if rotation.shape != (3, 3):
                 raise ProblemDefinitionError(
                     f"{where}.rotation", f"must be 3x3, got shape {rotation.shape}"
@@ -99,3 +102,12 @@ class Target:
     def n_rows(self) -> int:
         """Number of rows of this target's error vector and Jacobian."""
         return 6 if self.rotation is not None else 3
+
+
+def _frozen_array(value: object) -> np.ndarray:
+    """A read-only float copy of ``value``: a target is immutable (its query values are
+    cached by identity, :func:`ikbench.problems.kinematics.query_values`), so changing its
+    arrays in place raises instead of leaving a stale copy; the caller's array is untouched."""
+    array = np.array(value, dtype=float)
+    array.flags.writeable = False
+    return array

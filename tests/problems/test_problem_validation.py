@@ -110,6 +110,18 @@ def test_valid_problem_is_immutable(good: Problem) -> None:
     assert get_robot("paper9") is good.robot
 
 
+def test_a_targets_arrays_are_read_only_copies(good: Problem) -> None:
+    """Changing a target in place raises (its query values are cached by identity), and the
+    arrays it was made from stay the caller's, writeable."""
+    position, rotation = np.array([1.0, 2.0, 3.0]), np.eye(3)
+    target = Target(frame=good.targets[0].frame, position=position, rotation=rotation, km=1.0)
+    for array in (target.position, target.rotation):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 0.0
+    position[0] = rotation[0, 0] = 5.0
+    assert target.position[0] == 1.0 and target.rotation[0, 0] == 1.0
+
+
 def test_defaults_come_from_the_robot_not_from_the_papers_millimetres() -> None:
     """A 7-joint arm in metres built without a stopping rule: 0.1 mm and 0.01 deg in metres on
     every level, Eq. 38 damping for its reach, and no false convergence at q0."""
