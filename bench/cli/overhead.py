@@ -19,7 +19,7 @@ from ikbench.bench.run.executors import Executor, SerialExecutor, make_executor
 from ikbench.bench.run.job import Attempts, Job
 from ikbench.bench.run.pipeline import plan
 from ikbench.bench.run.plan import Selection
-from ikbench.bench.run.rows import warm_variant_columns
+from ikbench.bench.run.rows import warm_rows
 from ikbench.bench.run.solve import SOLVERS
 from ikbench.methods.framework.warmup import ensure_warm, preload_imports
 from ikbench.problems.exceptions import IkBenchError
@@ -80,7 +80,7 @@ def serial_figure(jobs: Sequence[Job], *, quiet: bool, description: str) -> Over
         SOLVERS.clear()
         return measure_overhead(jobs, SerialExecutor(), quiet=quiet, description=description)
     _SERIAL_JOBS[:] = jobs
-    warm_variant_columns(jobs)  # as workers
+    warm_rows(jobs)  # as workers
     preload_imports(job.variant.name for job in jobs)  # as the pool does before it forks
     try:
         with process_pool(1) as pool:

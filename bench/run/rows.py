@@ -19,9 +19,10 @@ import numpy as np
 import pinocchio as pin
 
 from ikbench.bench import schema
-from ikbench.bench.results import ENV_COLUMN, ENVIRONMENT, PARAM_PREFIX, environment_id, significant
+from ikbench.bench.results import ENV_COLUMN, ENVIRONMENT, PARAM_PREFIX, environment_id
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.metadata import environment
+from ikbench.bench.run.rounding import rounded
 from ikbench.methods import MethodVariant, UnknownMethodError, get_method_class
 from ikbench.methods.framework.prepared import solver_split
 from ikbench.problems import Evaluation, Problem, Result, Robot
@@ -49,9 +50,10 @@ def posture_points(problem: Problem, q: np.ndarray) -> tuple[np.ndarray, list[in
 
 
 def vector(name: str, values: Any) -> np.ndarray:
-    """``values`` as column ``name`` holds them: floats to its significant digits."""
+    """``values`` as column ``name`` holds them: floats to its significant digits (the
+    numbers :func:`~ikbench.bench.results.significant` gives, in one compiled call)."""
     column = schema.column_of(name)
-    return significant(values, column.digits if column else 12)
+    return rounded(values, column.digits if column else 12)
 
 
 def _traces(job: Job, result: Result) -> dict[str, Any]:
@@ -395,10 +397,12 @@ def variant_columns(variant: MethodVariant) -> VariantColumns:
 _LAST_VARIANT: dict[str, tuple[MethodVariant, type, VariantColumns]] = {}
 
 
-def warm_variant_columns(jobs: Iterable[Job]) -> None:
+def warm_rows(jobs: Iterable[Job]) -> None:
     """Make the columns of the jobs' method variants now (their environment: the installed
-    versions, which take about a second to look up in a fresh process), so that the
-    processes forked after this inherit them instead of each looking them up again."""
+    versions, which take about a second to look up in a fresh process) and load the
+    rounding kernel (:mod:`~ikbench.bench.run.rounding`), so that the processes forked
+    after this inherit them instead of each making or loading them again."""
+    rounded(np.ones(1))
     for variant in {id(job.variant): job.variant for job in jobs}.values():
         try:
             variant_columns(variant)

@@ -60,7 +60,7 @@ import numpy as np
 
 from ikbench.bench.processes import Parent, start_child
 from ikbench.bench.run.job import Job, SolverKey, solver_key
-from ikbench.bench.run.rows import warm_variant_columns
+from ikbench.bench.run.rows import warm_rows
 from ikbench.bench.run.solve import GROUP_JOBS, SOLVERS, solve_group, unfinished
 from ikbench.bench.run.store import encode_row
 from ikbench.methods import load_plugins, register_method, registered_methods
@@ -490,7 +490,7 @@ class WorkerPool:
         remaining = len(jobs)
         self._retried, self._jobs = {}, jobs
         self.encoded = {}
-        warm_variant_columns(jobs)
+        warm_rows(jobs)
         try:
             self._pool = self._start_workers(min(self.workers, len(jobs)))
             for worker in self._pool:
