@@ -206,6 +206,13 @@ def evaluate(problem: Problem, q: np.ndarray, *, prepared: bool = True) -> Evalu
         return _not_finite(problem)
     if not prepared:
         return _evaluate_fresh(problem, q)
+    return evaluate_finite(problem, q)
+
+
+def evaluate_finite(problem: Problem, q: np.ndarray) -> Evaluation:
+    """:func:`evaluate` of a ``q`` known to be a finite float array of shape (robot.nq,)
+    (the harness has checked its result already): the same evaluation, without checking
+    again."""
     evaluator = evaluator_for(problem)
     with evaluator.lock:
         return evaluator.evaluate(problem, q)

@@ -42,6 +42,7 @@ from ikbench.methods.framework.prepared import (
     prepare_solver,
 )
 from ikbench.problems import Evaluation, Problem, Result, Status, evaluate
+from ikbench.problems.evaluation import evaluate_finite
 from ikbench.problems.sampling import random_configuration
 
 _STATUSES: dict[str, Status] = {status.value: status for status in Status}
@@ -129,28 +130,33 @@ def validated(job: Job, result: Any) -> Result | str:
     non-finite q keeps the method's status (the verdict is ``diverged``) and the message
     says so. Messages name the method and, for a plugin method, the plugin.
     """
+    return _validated(job, result)[0]
+
+
+def _validated(job: Job, result: Any) -> tuple[Result | str, bool]:
+    """:func:`validated`, and whether the result's q is finite (then of the robot's size)."""
     nq = job.problem.robot.nq
     if not isinstance(result, Result):
-        return f"{describe_method(job)} returned {type(result).__name__}, not a Result"
+        return f"{describe_method(job)} returned {type(result).__name__}, not a Result", False
     try:
         q = np.asarray(result.q, dtype=float) if result.q is not None else np.zeros(0)
     except (TypeError, ValueError) as exc:
-        return f"{describe_method(job)} returned a q that is not numeric: {exc}"
+        return f"{describe_method(job)} returned a q that is not numeric: {exc}", False
     if q.shape != (nq,):
-        return f"{describe_method(job)} returned q of shape {q.shape}, expected ({nq},)"
+        return f"{describe_method(job)} returned q of shape {q.shape}, expected ({nq},)", False
     finite = all(map(math.isfinite, q.tolist()))
     if finite and not job.problem.robot.is_configuration(q):
         message = f"{describe_method(job)} returned a q that is not a configuration (a "
-        return message + "(cos, sin) pair or a quaternion without unit norm)"
+        return message + "(cos, sin) pair or a quaternion without unit norm)", False
     if not isinstance(result.iterations, int | np.integer) or result.iterations < 0:
         message = f"{describe_method(job)} returned iterations={result.iterations!r}, "
-        return message + "not an int >= 0"
+        return message + "not an int >= 0", False
     if not finite:
         bad = int(np.count_nonzero(~np.isfinite(q)))
         note = f"{describe_method(job)} returned a non-finite q ({bad} of {q.size} entries)"
         result.message = f"{result.message}; {note}" if result.message else note
     result.q = q
-    return result
+    return result, finite
 
 
 @dataclass
@@ -515,9 +521,10 @@ def _evaluate_first(done: TimedJob) -> None:
     :class:`Evaluated`); a malformed one is left for the row's pass to report. Each pass
     over a group runs one part of the harness with its code and data at hand (measured on
     the ``pose`` groups: the evaluator and the row builder 84 -> 67 us a job)."""
-    checked = validated(done.job, done.timed.outcome)
+    checked, finite = _validated(done.job, done.timed.outcome)
     if isinstance(checked, Result):
-        evaluation = evaluate(done.job.problem_for_start, checked.q)
+        problem = done.job.problem_for_start
+        evaluation = (evaluate_finite if finite else evaluate)(problem, checked.q)
         done.timed.outcome = Evaluated(checked, evaluation)
 
 

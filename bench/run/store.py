@@ -68,6 +68,7 @@ def _plain(value: Any) -> Any:
 _ORJSON = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_APPEND_NEWLINE
 _INFINITIES = {math.inf: "Infinity", -math.inf: "-Infinity"}
 _INFINITY_TEXTS = {text: value for value, text in _INFINITIES.items()}
+_INFINITY_SET = frozenset(_INFINITIES)
 
 
 def _is_infinite(value: Any) -> bool:
@@ -88,22 +89,22 @@ def _has_infinity(row: Mapping[str, Any]) -> bool:
 
     The rows of one structure share their columns: for each set of columns, the scalars'
     and the declared vectors' getters are made once (:func:`_getters`), and the scalars are
-    compared with an infinity in one C-level pass (a Python loop over a row's values costs
-    more than encoding it). A row that does not fit (an array where a scalar is declared, a
-    declared vector that is not an array) is checked value by value.
+    looked up in the set of both infinities in one C-level pass (a Python loop over a row's
+    values costs more than encoding it; a set look-up is one hash and at most one ``==`` a
+    value, against two ``==`` for two ``in`` tests). A row that does not fit (an array or
+    a list where a scalar is declared, a declared vector that is not a small 1-d array) is
+    checked value by value.
     """
     scalars, vectors = _getters(tuple(row))
     try:
-        values = scalars(row)
-        if math.inf in values or -math.inf in values:
+        if not _INFINITY_SET.isdisjoint(scalars(row)):
             return True
-    except ValueError:  # an array among the scalars: its == is elementwise
+    except TypeError:  # an unhashable value among the scalars (an array, a list)
         return _has_infinity_slowly(row)
     for value in vectors(row):
         if value.__class__ is not np.ndarray or value.ndim != 1 or value.size > 64:
             return _has_infinity_slowly(row)
-        values = value.tolist()
-        if math.inf in values or -math.inf in values:
+        if not _INFINITY_SET.isdisjoint(value.tolist()):
             return True
     return False
 
@@ -120,10 +121,16 @@ _GETTERS: dict[tuple[str, ...], tuple[Any, Any]] = {}
 GETTERS_KEPT = 1024  # column sets whose getters are kept (all forgotten beyond)
 
 
+_LAST_GETTERS: list[Any] = [(), None]  # the column set last asked for, and its getters
+
+
 def _getters(names: tuple[str, ...]) -> tuple[Any, Any]:
     """(scalars, vectors): functions giving a row's values, as tuples, of the columns
     ``names`` declared as scalars that may be infinite, and of those declared as float
-    vectors."""
+    vectors. The set last asked for is compared, not hashed (the rows of a group share
+    their names, and comparing them costs less than hashing them)."""
+    if names == _LAST_GETTERS[0]:
+        return _LAST_GETTERS[1]
     getters = _GETTERS.get(names)
     if getters is None:
         if len(_GETTERS) >= GETTERS_KEPT:
@@ -133,6 +140,7 @@ def _getters(names: tuple[str, ...]) -> tuple[Any, Any]:
             _tuple_getter([n for n, t in zip(names, types, strict=True) if t in _SCALAR_TYPES]),
             _tuple_getter([n for n, t in zip(names, types, strict=True) if t == "vector"]),
         )
+    _LAST_GETTERS[:] = [names, getters]
     return getters
 
 
