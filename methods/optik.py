@@ -93,6 +93,10 @@ class BoundedCapabilities(Capabilities):
             )
         return ""
 
+    def refusal_is_structural(self, problem: Problem) -> bool:
+        # the bounds are the robot's, part of the structure: asked once per solver group
+        return self.declared_refusal_is_structural(problem)
+
     def summary(self) -> str:
         return super().summary() + "; bounded joints only"
 

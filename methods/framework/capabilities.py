@@ -101,6 +101,13 @@ class Capabilities:
         agree (their values); not known (False) for a subclass that redefines it."""
         if type(self).refusal is not Capabilities.refusal:
             return False
+        return self.declared_refusal_is_structural(problem)
+
+    def declared_refusal_is_structural(self, problem: Problem) -> bool:
+        """Whether the declared capabilities' part of :meth:`refusal` is structural for
+        ``problem`` (true unless several targets on one frame must agree): for a subclass
+        whose own :meth:`refusal` adds checks of the structure alone (the robot, its
+        frames), to return from its :meth:`refusal_is_structural`."""
         return not (self.max_frames == 1 and len(problem.targets) > 1)
 
     def summary(self) -> str:

@@ -5,6 +5,7 @@ every claim judged by the common evaluator."""
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 import pytest
@@ -143,6 +144,27 @@ def test_problems_outside_their_capabilities_are_not_applicable() -> None:
             assert solve.row["wall_time_s"] == 0
     optik = capabilities_of(parse_method_spec("optik").create())
     assert "bounded joints" in optik.refusal(unbounded[0])
+
+
+def test_optiks_bound_check_is_structural_so_a_group_asks_it_once(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The bounds are the robot's: a run of optik on one robot's poses asks its refusal
+    once when it takes them, and of every job when it refuses them (each row says why)."""
+    optik = capabilities_of(parse_method_spec("optik").create())
+    asked: list[str] = []
+    refusal = type(optik).refusal
+
+    def counted(self: Any, problem: Any) -> str:
+        asked.append(problem.robot.name)
+        return refusal(self, problem)
+
+    monkeypatch.setattr(type(optik), "refusal", counted)
+    bounded, unbounded = (build_suite("pose", 3, robots=[name]) for name in ("panda", "paper9"))
+    solves = run([*bounded, *unbounded], [parse_method_spec("optik")], quiet=True)
+    statuses = [s.row["status"] == Status.NOT_APPLICABLE for s in solves]
+    assert statuses == [False] * 3 + [True] * 3
+    assert sorted(asked) == ["panda"] + ["paper9"] * 3
 
 
 def test_an_optik_solver_prepared_before_a_fork_answers_in_the_child() -> None:
