@@ -109,17 +109,23 @@ class TaskStack:
         self._query_index = self._query_positions()
 
     def _query_positions(self) -> np.ndarray:
-        """Where :func:`query_values` go in ``floats``, value by value: per target its
-        desired rotation (if it has one) and position, then every row's spring, then the
-        three tolerance values (what :meth:`set_query` writes, in that order)."""
-        header = self.ints
-        desired, spring, tolerance = (header[2 * slot] for slot in (DESIRED, SPRING, TOLERANCE))
-        index: list[int] = []
+        """Where :func:`query_values` go in ``floats``, in its order, read off the query's
+        views (:meth:`_query_views`, the one place that knows the layout): per target its
+        desired rotation (if it has one) and position, then every target's spring rows,
+        then the three tolerance values. While they are read, ``floats`` holds each
+        entry's own index."""
+        floats = self.floats
+        saved = floats.copy()
+        floats[:] = np.arange(floats.size)
+        index: list[float] = []
         for i, t in enumerate(self.targets):
-            first = desired + 12 * i  # a target's desired row: its rotation (9), its position
-            index += range(first if t.rotation is not None else first + 9, first + 12)
-        index += range(spring, spring + self.n_rows)
-        index += range(tolerance, tolerance + 3)
+            if t.rotation is not None:
+                index += self._desired_rotation[i].ravel().tolist()
+            index += self._desired_position[i].tolist()
+        for forces, torques in self._spring_rows:  # no torque rows for a position-only target
+            index += forces.tolist() + torques.tolist()
+        index += self._tolerance.tolist()
+        floats[:] = saved
         return np.array(index, dtype=np.intp)
 
     def set_query(self, problem: Problem) -> None:
@@ -234,8 +240,8 @@ def _query_values(problem: Problem) -> np.ndarray:
     values: list[float] = []
     for t in problem.targets:
         if t.rotation is not None:
-            values += np.asarray(t.rotation, dtype=float).ravel().tolist()
-        values += np.asarray(t.position, dtype=float).tolist()
+            values += t.rotation.ravel().tolist()
+        values += t.position.tolist()
     for t in problem.targets:
         values += [t.kf] * 3 + ([t.km] * 3 if t.rotation is not None else [])
     rule = problem.stopping

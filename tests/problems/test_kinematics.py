@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ikbench.problems import StoppingRule, TaskStack, get_robot, paper_problems
+from ikbench.problems import StoppingRule, TaskStack, build_suite, get_robot, paper_problems
 
 LINK_MM = 200.0
 
@@ -125,3 +125,29 @@ def test_target_errors_and_stopping_rule_with_tolerances() -> None:
     assert met(position_tol=max(position) * 1.001, levels=(0, 1))
     assert min(position) * 1.001 < max(position)  # the two targets' errors differ here
     assert not met(position_tol=min(position) * 1.001, levels=(0, 1))
+
+
+@pytest.mark.parametrize("suite", ["paper", "multilevel", "whole-body"])
+def test_set_query_writes_what_the_per_target_writes_write(suite: str) -> None:
+    """The one indexed write of a problem's query values gives the stack's buffers exactly
+    what writing each target's pose and springs and the tolerances one by one gives, on
+    problems with full-pose and position-only targets and several levels."""
+    problems = paper_problems() if suite == "paper" else build_suite(suite, 2)
+    first: dict = {}
+    pairs = [(first.setdefault(p.structure, p), p) for p in problems]
+    pairs = [(p, o) for p, o in pairs if p is not o]
+    assert pairs, "no two problems of one structure"
+    for problem, other in pairs:
+        indexed, by_target = TaskStack(problem), TaskStack(problem)
+        indexed.set_query(other)
+        targets = other.targets
+        by_target.set_targets(
+            [t.position for t in targets],
+            [t.rotation for t in targets],
+            [t.kf for t in targets],
+            [t.km for t in targets],
+        )
+        rule = other.stopping
+        by_target.set_tolerances(rule.energy_tol, rule.position_tol, rule.orientation_tol_rad)
+        assert np.array_equal(indexed.floats, by_target.floats, equal_nan=True)
+        assert not np.array_equal(indexed.floats, TaskStack(problem).floats, equal_nan=True)
