@@ -9,10 +9,11 @@ double nearest ``m / 10**k``, which is what one IEEE division ``m / p`` returns 
 operands exact, the quotient correctly rounded). The product ``x p`` is rounded once, and
 rounding is monotone: every half-integer below ``2**52`` is a double, so the rounded
 product lies on the same side of each as the exact one, and ``m`` is the text's unless the
-rounded product is a half-integer itself. Such a tie, a value whose magnitude the logarithm
-misjudged (``x p`` below ``10**(d-1)``, or ``m`` above ``10**d``), a zero (its sign), a
-non-finite value, and a magnitude outside ``[1e-11, 1e11)`` for 12 digits go through the
-text instead (at 12 digits, about one configuration entry in 10 000).
+rounded product is a half-integer itself. A zero and an infinity are their own text
+(``0``, ``-0``, ``inf``, ``-inf``), so they stay as they are. Such a tie, a value whose
+magnitude the logarithm misjudged (``x p`` below ``10**(d-1)``, or ``m`` above ``10**d``), a
+NaN, and a magnitude outside ``[1e-11, 1e11)`` for 12 digits go through the text instead
+(at 12 digits, about one configuration entry in 10 000).
 """
 
 from __future__ import annotations
@@ -37,7 +38,10 @@ def _round_kernel(values, digits, powers, out):
     for i in range(values.size):
         x = values[i]
         magnitude = abs(x)
-        if not (magnitude > 0.0 and magnitude < math.inf):  # zero (its sign), NaN, infinities
+        if magnitude == 0.0 or magnitude == math.inf:  # "0", "-0", "inf", "-inf": itself
+            out[i] = x
+            continue
+        if not magnitude > 0.0:  # NaN
             out[i] = math.nan
             undecided += 1
             continue

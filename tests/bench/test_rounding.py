@@ -46,6 +46,16 @@ def test_the_kernel_decides_almost_every_configuration_itself():
     assert _same_bits(out[decided], significant(values[decided], 12))
 
 
+@pytest.mark.parametrize("digits", [1, 12, 15])
+def test_the_kernel_keeps_zeros_and_infinities_with_their_sign(digits):
+    # a joint a method never moves stays exactly 0: its text "0" / "-0" is the value itself
+    values = np.array([0.0, -0.0, np.inf, -np.inf, 0.0])
+    out = np.full(values.size, 7.0)
+    assert _round_kernel(values, digits, _POWERS, out) == 0
+    assert _same_bits(out, significant(values, digits))
+    assert list(np.signbit(out)) == [False, True, False, True, False]
+
+
 def test_rounded_takes_any_layout_and_leaves_its_input_alone():
     values = np.arange(24, dtype=float).reshape(4, 6) / 7.0
     frozen = values.copy()
