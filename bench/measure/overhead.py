@@ -3,7 +3,8 @@
 For each solve, the harness time is what the process that ran it spent on the job
 (:attr:`~ikbench.bench.run.executors.Executor.harness_time_s`: the prepared solver's look-up,
 its build once per method variant and structure in each process, the solve, the common
-evaluator, the row), plus the store append here; with workers, the pickling and the pipe
+evaluator, the row), plus its share of the store's write here (the rows that finish
+together are written at once); with workers, the pickling and the pipe
 are left out (they show in the elapsed time). The method's own time is the
 row's ``wall_time_s`` (perf_counter around ``solve`` alone; times its ``timing_runs`` for a job
 timed again, whose row has the median run). The overhead is
@@ -26,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from ikbench.bench.run.batch import progress_bar
-from ikbench.bench.run.executors import Executor
+from ikbench.bench.run.executors import Executor, solve_batches
 from ikbench.bench.run.job import Job
 from ikbench.bench.run.store import ResultStore
 
@@ -84,15 +85,18 @@ def measure_overhead(
         progress_bar(len(jobs), quiet=quiet, description=description) as bar,
     ):
         start = time.perf_counter()
-        for index, solve in executor.solves(jobs):
-            before = time.perf_counter()
-            store.append(solve.row, solve.encoded)
-            harness[index] = executor.harness_time_s[index] + time.perf_counter() - before
-            # a job timed again (--repeat) ran its solve timing_runs times: all method time
-            method[index] = float(solve.row["wall_time_s"]) * int(solve.row.get("timing_runs", 1))
-            prepared = float(solve.row.get("prepare_time_s", math.nan))
-            prepare += 0.0 if math.isnan(prepared) else prepared
-            bar.update()
+        for batch in solve_batches(executor, jobs):
+            before = time.perf_counter()  # the rows that finished together, in one write
+            store.extend([s.row for _, s in batch], [s.encoded for _, s in batch])
+            stored = (time.perf_counter() - before) / len(batch)  # each row's share
+            for index, solve in batch:
+                harness[index] = executor.harness_time_s[index] + stored
+                # a job timed again (--repeat) ran its solve timing_runs times: all method time
+                runs = int(solve.row.get("timing_runs", 1))
+                method[index] = float(solve.row["wall_time_s"]) * runs
+                prepared = float(solve.row.get("prepare_time_s", math.nan))
+                prepare += 0.0 if math.isnan(prepared) else prepared
+            bar.update(len(batch))
         elapsed = time.perf_counter() - start
     h, m = np.array(list(harness.values())), np.array([method[i] for i in harness])
     return OverheadFigure(

@@ -21,7 +21,12 @@ from tqdm.auto import tqdm
 
 from ikbench.bench.processes import interrupt_on_stop_signals
 from ikbench.bench.results import write_results
-from ikbench.bench.run.executors import Executor, SerialExecutor, executor_metadata
+from ikbench.bench.run.executors import (
+    Executor,
+    SerialExecutor,
+    executor_metadata,
+    solve_batches,
+)
 from ikbench.bench.run.job import Job, SolveKey, row_key
 from ikbench.bench.run.solve import Solve
 from ikbench.bench.run.store import ResultStore, ordered_rows
@@ -135,19 +140,20 @@ def run_jobs(
     shown: tuple[int, int] | None = None  # as the bar says them
     shown_at = -math.inf
     with progress_bar(len(jobs), quiet=quiet, description=description) as bar:
-        for index, solve in executor.solves(jobs):
-            if store is not None:
-                store.append(solve.row, solve.encoded)
-            solves[index] = solve
-            status = solve.row["status"]
-            if status != Status.CONVERGED:
-                counts = (counts[0] + 1, counts[1] + (status in FAILED_STATUSES))
+        for batch in solve_batches(executor, jobs):
+            if store is not None:  # the rows that finished together, in one write
+                store.extend([s.row for _, s in batch], [s.encoded for _, s in batch])
+            for index, solve in batch:
+                solves[index] = solve
+                status = solve.row["status"]
+                if status != Status.CONVERGED:
+                    counts = (counts[0] + 1, counts[1] + (status in FAILED_STATUSES))
             # tqdm's set_postfix costs about 12 us: the counts are updated at most every
             # POSTFIX_EVERY_S (a display refreshes about as often), and at the end
             if counts != shown and time.monotonic() - shown_at >= POSTFIX_EVERY_S:
                 shown, shown_at = counts, time.monotonic()
                 bar.set_postfix(not_converged=counts[0], failed=counts[1], refresh=False)
-            bar.update()
+            bar.update(len(batch))
         if counts != shown:
             bar.set_postfix(not_converged=counts[0], failed=counts[1], refresh=False)
     return [solves[i] for i in sorted(solves)]

@@ -50,6 +50,11 @@ class Executor(Protocol):
 
     def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]: ...
 
+    def batches(self, jobs: Sequence[Job]) -> Iterator[list[tuple[int, Solve]]]:
+        """:meth:`solves` in the lists that finish together (a group judged in one pass, a
+        worker's message): a store writes each list in one write (:func:`solve_batches`)."""
+        ...
+
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
         """``fn(item)`` for each item, in item order (``fn`` must pickle)."""
         ...
@@ -65,6 +70,15 @@ def _process_map(fn: Callable[[Any], Any], items: Sequence[Any], workers: int) -
         return
     with process_pool(workers) as pool:
         yield from pool.map(fn, items)
+
+
+def solve_batches(executor: Executor, jobs: Sequence[Job]) -> Iterator[list[tuple[int, Solve]]]:
+    """The executor's solves in the lists that finish together (its ``batches``), or one
+    by one for an executor without them."""
+    batches = getattr(executor, "batches", None)
+    if batches is None:
+        return ([finished] for finished in executor.solves(jobs))
+    return batches(jobs)
 
 
 def solver_runs(jobs: Sequence[Job], order: Sequence[int]) -> Iterator[list[int]]:
@@ -105,14 +119,18 @@ class SerialExecutor:
         Up to :data:`~ikbench.bench.run.solve.GROUP_JOBS` jobs of one solver are timed
         before they are judged (:func:`~ikbench.bench.run.solve.solve_group`): a crash (a
         solve that ends the process) loses those of its group."""
+        for batch in self.batches(jobs):
+            yield from batch
+
+    def batches(self, jobs: Sequence[Job]) -> Iterator[list[tuple[int, Solve]]]:
+        """:meth:`solves`, a group at a time (its jobs are judged together)."""
         for run in solver_runs(jobs, grouped_order(jobs)):
             solved = solve_group([jobs[i] for i in run])
             for index, (solve, seconds) in zip(run, solved, strict=True):
                 begun = time.perf_counter()  # the group's store lines, in one pass too
                 solve.encoded = encode_row(solve.row)
                 self.harness_time_s[index] = seconds + time.perf_counter() - begun
-            for index, (solve, _) in zip(run, solved, strict=True):
-                yield index, solve
+            yield [(index, solve) for index, (solve, _) in zip(run, solved, strict=True)]
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
         """``fn(item)`` for each item, here."""
@@ -145,9 +163,18 @@ class ProcessExecutor:
         self.harness_time_s: dict[int, float] = {}
 
     def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
-        for index, row, elapsed in self.pool.imap_unordered(jobs):
-            self.harness_time_s[index] = elapsed
-            yield index, Solve.from_row(jobs[index], row, self.pool.encoded.pop(index, None))
+        for batch in self.batches(jobs):
+            yield from batch
+
+    def batches(self, jobs: Sequence[Job]) -> Iterator[list[tuple[int, Solve]]]:
+        """:meth:`solves`, as the workers' messages bring them."""
+        encoded = self.pool.encoded
+        for finished in self.pool.imap_batches(jobs):
+            batch = []
+            for index, row, elapsed in finished:
+                self.harness_time_s[index] = elapsed
+                batch.append((index, Solve.from_row(jobs[index], row, encoded.pop(index, None))))
+            yield batch
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
         """``fn(item)`` for each item, in ``workers`` processes (no time limit)."""

@@ -2,7 +2,8 @@
 
 Rows have varying columns (per-level and per-target columns depend on the problem), so the
 store is JSON Lines (``results.jsonl``): one self-describing object per line, appended and
-flushed as each solve finishes, so a Ctrl-C, a killed worker or a killed ``ikbench`` keeps
+flushed as solves finish (the rows that finish together, a group judged in one pass or a
+worker's message, in one write), so a Ctrl-C, a killed worker or a killed ``ikbench`` keeps
 every finished row. ``fsync`` runs at most once per ``sync_interval_s`` and on close (an OS
 crash may lose the last second of rows; a killed process loses none). ``results.csv``, the
 user-facing file, is written from the same rows at the end of a run and on interruption.
@@ -34,7 +35,7 @@ import math
 import operator
 import os
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -326,9 +327,23 @@ class ResultStore:
     def append(self, row: Mapping[str, Any], encoded: bytes | None = None) -> None:
         """Append one row and flush it to the OS (fsync at most every sync interval);
         ``encoded``: its line as :func:`encode_row` made it (in a worker process)."""
-        self._file.write(encode_row(row) if encoded is None else encoded)
+        self.extend([row], [encoded])
+
+    def extend(
+        self, rows: Sequence[Mapping[str, Any]], encoded: Sequence[bytes | None] | None = None
+    ) -> None:
+        """Append rows that finished together (a group, a worker's message) in one write,
+        and flush them to the OS (fsync at most every sync interval); ``encoded``: each
+        row's line as :func:`encode_row` made it, or None (made here)."""
+        lines = encoded if encoded is not None else [None] * len(rows)
+        self._file.write(
+            b"".join(
+                encode_row(row) if line is None else line
+                for row, line in zip(rows, lines, strict=True)
+            )
+        )
         self._file.flush()
-        self.rows.append(dict(row))
+        self.rows.extend(map(dict, rows))
         if time.monotonic() - self._last_sync >= self._sync_interval:
             self.sync()
 

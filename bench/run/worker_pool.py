@@ -486,6 +486,14 @@ class WorkerPool:
 
     def imap_unordered(self, jobs: Sequence[Job]) -> Iterator[tuple[int, dict[str, Any], float]]:
         """(job index, row, harness seconds from dispatch to row) per job, as they finish."""
+        for finished in self.imap_batches(jobs):
+            yield from finished
+
+    def imap_batches(
+        self, jobs: Sequence[Job]
+    ) -> Iterator[list[tuple[int, dict[str, Any], float]]]:
+        """:meth:`imap_unordered` in the lists that finish together (a worker's message, or
+        what a death or a deadline settles)."""
         pending = PendingJobs(jobs)
         remaining = len(jobs)
         self._retried, self._jobs = {}, jobs
@@ -497,7 +505,7 @@ class WorkerPool:
                 self._dispatch(worker, pending)
             while remaining:
                 for finished in self._collect(pending):
-                    remaining -= 1
+                    remaining -= len(finished)
                     yield finished
         finally:
             self._jobs = None
@@ -568,8 +576,9 @@ class WorkerPool:
             return None
         return max(0.0, min(busy) + self.time_limit_s - time.perf_counter())
 
-    def _collect(self, pending: PendingJobs) -> Iterator[tuple[int, dict[str, Any], float]]:
-        """Wait for rows, deaths or deadlines; yield what finished and refill the workers."""
+    def _collect(self, pending: PendingJobs) -> Iterator[list[tuple[int, dict[str, Any], float]]]:
+        """Wait for rows, deaths or deadlines; yield what finished (a list per worker) and
+        refill the workers."""
         busy = [w for w in self._pool if w.queue]
         waitables = [w.conn for w in busy] + [w.process.sentinel for w in busy]
         ready = set(wait(waitables, timeout=self._timeout()))
@@ -587,7 +596,8 @@ class WorkerPool:
                 self._stop(worker, kill=True)
                 worker = self._pool[position] = self._start_worker()  # nothing prepared
             self._dispatch(worker, pending)  # first, so it works while the rows are handled
-            yield from finished
+            if finished:
+                yield finished
 
     def _take(
         self,

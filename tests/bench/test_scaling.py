@@ -477,6 +477,39 @@ def test_a_directory_without_a_record_resumes_from_the_command_line(
     assert "selection_id" not in meta and not (tmp_path / "selection.json").exists()
 
 
+class _CountingFile:
+    """A store's file that counts the rows of each write."""
+
+    def __init__(self, file) -> None:
+        self.file, self.rows_per_write = file, []
+
+    def write(self, data: bytes) -> int:
+        self.rows_per_write.append(data.count(b"\n"))
+        return self.file.write(data)
+
+    def __getattr__(self, name: str):
+        return getattr(self.file, name)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_the_store_writes_the_rows_that_finish_together_at_once(
+    tmp_path: Path, sample_jobs: list[Job], workers: int
+) -> None:
+    executor = make_executor(workers=workers)
+    try:
+        with ResultStore(tmp_path) as store:
+            store._file = counted = _CountingFile(store._file)
+            solves = run_jobs(sample_jobs, quiet=True, executor=executor, store=store)
+    finally:
+        executor.close()
+    writes = counted.rows_per_write
+    assert sum(writes) == len(sample_jobs) == len(store.rows)
+    assert len(writes) < len(sample_jobs)  # several rows a write: the groups, the messages
+    assert sorted(map(row_key, store.rows)) == sorted(row_key(s.row) for s in solves)
+    stored = [row_key(row) for row in read_rows(tmp_path / STORE_NAME)]
+    assert stored == [row_key(row) for row in store.rows]
+
+
 def test_store_ignores_a_truncated_last_line_and_refuses_a_missing_store(tmp_path: Path) -> None:
     with pytest.raises(StoreError, match="cannot resume"):
         ResultStore(tmp_path / "none", resume=True)
