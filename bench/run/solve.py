@@ -489,15 +489,20 @@ def solve_group(
     first: list[TimedJob | Solve] = []
     seconds = []
     check = True  # whether each job's refusal is asked (else the first one's answer holds)
+    refusal: str | None = None  # the group's structural refusal, once a job got it
     for position, job in enumerate(jobs):
         if at is not None:
             at(position)
         begun = time.perf_counter()
         if job.attempts.restarting:
             first.append(solve_job(job))
+        elif refusal is not None:  # what refused_solve says of every job of the structure
+            refused = unfinished(job, Status.NOT_APPLICABLE, refusal, 0.0)
+            first.append(TimedJob(job, Timed(refused, 0.0), [0.0]))
         else:
             first.append(time_single(job, key, check_refusal=check))
-            check = check and not _accepted_for_structure(first[-1])
+            if check:
+                check, refusal = _asked_again(first[-1])
         seconds.append(time.perf_counter() - begun)
     for position, done in enumerate(first):  # the evaluator's pass, then the rows'
         if isinstance(done, TimedJob) and isinstance(done.timed.outcome, Result):
@@ -528,19 +533,26 @@ def _evaluate_first(done: TimedJob) -> None:
         done.timed.outcome = Evaluated(checked, evaluation)
 
 
-def _accepted_for_structure(done: TimedJob | Solve) -> bool:
-    """Whether the method took this job and would take every job of its structure (its
-    declared capabilities' refusal is structural): the later jobs of its group need not
-    ask again (about 10 us a job for a one-pose library, 20 for a foreign environment's
-    check)."""
-    if not isinstance(done, TimedJob) or isinstance(done.timed.outcome, Solve):
-        return False
-    job = done.job
+def _asked_again(done: TimedJob | Solve) -> tuple[bool, str | None]:
+    """(whether the later jobs of this job's group are asked their refusal, the message of
+    the refusal they all get, or None). When the method's declared refusal is structural,
+    its answer on this job holds for every job of the structure: taken, the later jobs
+    need not ask (about 10 us a job for a one-pose library, 20 for a foreign environment's
+    check); refused, they are refused with the same message (an evaluation and a row each,
+    not the check again)."""
+    if not isinstance(done, TimedJob):
+        return True, None
+    outcome, job = done.timed.outcome, done.job
+    refused = isinstance(outcome, Solve) and outcome.row["status"] == Status.NOT_APPLICABLE
+    if isinstance(outcome, Solve) and not refused:  # not built: the next job tries again
+        return True, None
     try:
         capabilities = capabilities_of(get_method_class(job.variant.name))
     except UnknownMethodError:
-        return False
-    return capabilities.refusal_is_structural(job.problem)
+        return True, None
+    if not capabilities.refusal_is_structural(job.problem):
+        return True, None
+    return False, outcome.result.message if refused else None
 
 
 def solve_job(job: Job) -> Solve:

@@ -150,7 +150,7 @@ def test_optiks_bound_check_is_structural_so_a_group_asks_it_once(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """The bounds are the robot's: a run of optik on one robot's poses asks its refusal
-    once when it takes them, and of every job when it refuses them (each row says why)."""
+    once, whether it takes them or refuses them (each refused row still says why)."""
     optik = capabilities_of(parse_method_spec("optik").create())
     asked: list[str] = []
     refusal = type(optik).refusal
@@ -164,7 +164,11 @@ def test_optiks_bound_check_is_structural_so_a_group_asks_it_once(
     solves = run([*bounded, *unbounded], [parse_method_spec("optik")], quiet=True)
     statuses = [s.row["status"] == Status.NOT_APPLICABLE for s in solves]
     assert statuses == [False] * 3 + [True] * 3
-    assert sorted(asked) == ["panda"] + ["paper9"] * 3
+    assert sorted(asked) == ["panda", "paper9"]
+    messages = {s.row["message"] for s in solves[3:]}
+    assert len(messages) == 1 and "bounded joints" in messages.pop()
+    alone = [solve_start(Job(p, parse_method_spec("optik"))) for p in unbounded]
+    assert [s.row["message"] for s in alone] == [s.row["message"] for s in solves[3:]]
 
 
 def test_an_optik_solver_prepared_before_a_fork_answers_in_the_child() -> None:
