@@ -140,8 +140,26 @@ def solver_key(job: Job) -> SolverKey:
     :func:`~ikbench.methods.framework.prepared.structure_key` of its problem (the start
     does not matter), and whether the suite keeps traces."""
     variant = job.variant
-    params = tuple(sorted((k, _hashable(v)) for k, v in variant.params.items()))
-    return variant.name, params, structure_key(job.problem), job.record_traces
+    return variant.name, _params_key(variant), structure_key(job.problem), job.record_traces
+
+
+PARAMS_KEYS_KEPT = 4096  # variants' parameter keys kept per process (all forgotten beyond)
+_PARAMS_KEYS: dict[int, tuple[MethodVariant, tuple]] = {}
+
+
+def _params_key(variant: MethodVariant) -> tuple:
+    """The variant's parameter values as a sorted, hashable tuple, made once per variant
+    object (a run's jobs share their variant objects; a variant is frozen: its values are
+    set when it is made), instead of for every job each time its solver is looked up
+    (about 2 us a job, three times a solve)."""
+    kept = _PARAMS_KEYS.get(id(variant))
+    if kept is not None and kept[0] is variant:
+        return kept[1]
+    if len(_PARAMS_KEYS) >= PARAMS_KEYS_KEPT:
+        _PARAMS_KEYS.clear()
+    key = tuple(sorted((k, _hashable(v)) for k, v in variant.params.items()))
+    _PARAMS_KEYS[id(variant)] = (variant, key)  # holding the variant keeps its id its own
+    return key
 
 
 def grouped_order(jobs: Sequence[Job]) -> list[int]:
