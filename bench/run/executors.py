@@ -168,8 +168,8 @@ class ProcessExecutor:
 
     def batches(self, jobs: Sequence[Job]) -> Iterator[list[tuple[int, Solve]]]:
         """:meth:`solves`, as the workers' messages bring them."""
-        encoded = self.pool.encoded
         for finished in self.pool.imap_batches(jobs):
+            encoded = self.pool.encoded  # the run's, made when it starts
             batch = []
             for index, row, elapsed in finished:
                 self.harness_time_s[index] = elapsed

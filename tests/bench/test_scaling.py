@@ -505,6 +505,7 @@ def test_the_store_writes_the_rows_that_finish_together_at_once(
     writes = counted.rows_per_write
     assert sum(writes) == len(sample_jobs) == len(store.rows)
     assert len(writes) < len(sample_jobs)  # several rows a write: the groups, the messages
+    assert all(s.encoded is not None for s in solves)  # each line made where it was solved
     assert sorted(map(row_key, store.rows)) == sorted(row_key(s.row) for s in solves)
     stored = [row_key(row) for row in read_rows(tmp_path / STORE_NAME)]
     assert stored == [row_key(row) for row in store.rows]
