@@ -284,7 +284,7 @@ def _await_ready(conn: Connection) -> None:
 
 
 IN_FLIGHT = 2  # batches sent to a worker ahead of its rows, so that it never waits for the parent
-BATCH_SECONDS = 0.01  # a batch of quick jobs holds about this much solving (without time limit)
+BATCH_SECONDS = 0.03  # a batch of quick jobs holds about this much solving (without time limit)
 
 
 @dataclass
@@ -346,6 +346,7 @@ class PendingJobs:
         self._groups: dict[SolverKey, deque[tuple[int, Job]]] = {}
         for index, job in enumerate(jobs):
             self._groups.setdefault(solver_key(job), deque()).append((index, job))
+        self.total = len(jobs)  # jobs left, of every group
 
     def __bool__(self) -> bool:
         return bool(self._groups)
@@ -364,6 +365,7 @@ class PendingJobs:
             group = next(free, largest)
         queue = self._groups[group]
         index, job = queue.popleft()
+        self.total -= 1
         if not queue:
             del self._groups[group]
         return group, index, job
@@ -374,14 +376,10 @@ class PendingJobs:
         if group is None or not queue:
             return None
         taken = queue.popleft()
+        self.total -= 1
         if not queue:
             del self._groups[group]
         return taken
-
-    def left(self, group: SolverKey | None) -> int:
-        """How many jobs of ``group`` are left."""
-        queue = self._groups.get(group) if group is not None else None
-        return len(queue) if queue else 0
 
     def peek_next_of(self, group: SolverKey | None) -> Job | None:
         """The next job of ``group`` if any is left, not taken."""
@@ -391,6 +389,7 @@ class PendingJobs:
     def put_back(self, index: int, job: Job) -> None:
         """A job to run again first (its worker died): at the head of its group."""
         key = solver_key(job)
+        self.total += 1
         if key in self._groups:
             self._groups[key].appendleft((index, job))
         else:
@@ -546,12 +545,15 @@ class WorkerPool:
         """Jobs in the next batch of ``group``: one under a time limit (which counts each
         job from its own start) and until the group's time per job is known; else as many
         as take about :data:`BATCH_SECONDS`, at most
-        :data:`~ikbench.bench.run.solve.GROUP_JOBS` and a share of what is left for every
-        worker (so that the last jobs are spread)."""
+        :data:`~ikbench.bench.run.solve.GROUP_JOBS` and a worker's share of the jobs left
+        of every group (so that the last jobs of the run are spread; while other groups
+        have jobs, the other workers take those, and a group is not cut into ever smaller
+        batches: with 30 ms batches instead of 10, 1000-1050 -> 540 messages for the 4000
+        ``pose`` solves, the parent's CPU time 0.60 -> 0.46-0.50 s)."""
         seconds = self._job_seconds.get(group)
         if self.time_limit_s is not None or seconds is None:
             return 1
-        share = -(-(pending.left(group) + 1) // self.workers)
+        share = -(-(pending.total + 1) // self.workers)
         return max(1, min(int(BATCH_SECONDS / max(seconds, 1e-9)), GROUP_JOBS, share))
 
     @staticmethod

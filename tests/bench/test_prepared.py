@@ -18,8 +18,8 @@ from ikbench.bench.cli.listing import main as list_main
 from ikbench.bench.run.batch import run_jobs
 from ikbench.bench.run.executors import ProcessExecutor, SerialExecutor
 from ikbench.bench.run.job import Attempts, Job, grouped_order, solver_key
-from ikbench.bench.run.solve import SOLVERS, SolverCache
-from ikbench.bench.run.worker_pool import MessageEncoder, PendingJobs
+from ikbench.bench.run.solve import GROUP_JOBS, SOLVERS, SolverCache
+from ikbench.bench.run.worker_pool import BATCH_SECONDS, MessageEncoder, PendingJobs, WorkerPool
 from ikbench.methods import parse_method_spec
 from ikbench.methods.framework.prepared import PER_SOLVE, PREPARED
 from ikbench.problems import Problem, Status, build_suite
@@ -161,6 +161,28 @@ def test_pending_jobs_keep_a_worker_on_its_structure(problems: list[Problem]) ->
     assert other is not None and other[0] != first[0]
     again = pending.take(first[0], {other[0]})
     assert again is not None and again[0] == first[0] and again[1] > first[1]
+
+
+def test_a_group_is_cut_into_smaller_batches_only_at_the_end_of_the_run() -> None:
+    """A worker's batch is the jobs of its group that take about BATCH_SECONDS, also when
+    few of the group are left while others have jobs (the other worker takes those); only
+    the run's last jobs are shared out between the workers."""
+    problems = build_suite("pose", 40, robots=list(ROBOTS))
+    jobs = _jobs(list(problems), "test_counts_begins")
+    pool = WorkerPool(2)
+    pending = PendingJobs(jobs)
+    group, index, job = pending.take(None, set())
+    pool._job_seconds[group] = BATCH_SECONDS / 1000  # quick: a batch is GROUP_JOBS long
+    assert pool._batch_size(group, pending) == GROUP_JOBS
+    assert len(pool._more(group, pending, 1)) == GROUP_JOBS - 1  # 8 of the 40 left
+    assert pending.total == len(jobs) - GROUP_JOBS
+    assert len(pool._more(group, pending, 0)) == 40 - GROUP_JOBS  # the rest, not half
+    pending.put_back(index, job)
+    assert pending.total == 40 + 1
+    while pending.total > 3:
+        group = pending.take(group, set())[0]
+    pool._job_seconds[group] = BATCH_SECONDS / 1000
+    assert pool._batch_size(group, pending) == 2  # the last 3 jobs: 2 for one worker
 
 
 def test_list_says_which_split_each_method_uses(capsys: pytest.CaptureFixture) -> None:
