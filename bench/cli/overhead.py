@@ -6,16 +6,19 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+import time
 from collections.abc import Callable, Sequence
 
 from ikbench.bench.cli.options import add_selection_arguments, selection_of
 from ikbench.bench.measure.overhead import (
     OverheadFigure,
+    combined,
     format_overhead_table,
     measure_overhead,
+    split_by_solver,
 )
 from ikbench.bench.processes import fork_context, process_pool
-from ikbench.bench.run.executors import Executor, SerialExecutor, make_executor
+from ikbench.bench.run.executors import SerialExecutor, make_executor
 from ikbench.bench.run.job import Attempts, Job
 from ikbench.bench.run.pipeline import plan
 from ikbench.bench.run.plan import Selection
@@ -89,15 +92,50 @@ def serial_figure(jobs: Sequence[Job], *, quiet: bool, description: str) -> Over
         _SERIAL_JOBS.clear()
 
 
+def _serial_part_in_child(part: list[int]) -> OverheadFigure:
+    SOLVERS.clear()
+    jobs = [_SERIAL_JOBS[i] for i in part]
+    return measure_overhead(jobs, SerialExecutor(), quiet=True)
+
+
+def independent_figure(
+    jobs: Sequence[Job], processes: int, seconds: Sequence[float]
+) -> OverheadFigure | None:
+    """``processes`` serial runs at once, each in a process forked from this one (as each
+    worker is), on its share of the solver groups (:func:`split_by_solver`, balanced by
+    the serial run's times ``seconds``): the serial executor's work, split, with nothing
+    between the processes (no parent handing out jobs, no rows crossing a pipe). Its
+    elapsed time is what this machine gives that many processes on these jobs: the
+    ceiling of the worker pool's figure (on a shared VM the methods themselves take
+    longer when every core is busy). None without ``fork``."""
+    if fork_context().get_start_method() != "fork":
+        return None
+    parts = [part for part in split_by_solver(jobs, seconds, processes) if part]
+    _SERIAL_JOBS[:] = jobs
+    warm_rows(jobs)
+    preload_imports(job.variant.name for job in jobs)
+    try:
+        with process_pool(len(parts)) as pool:
+            begun = time.perf_counter()
+            futures = [pool.submit(_serial_part_in_child, part) for part in parts]
+            figures = [future.result() for future in futures]
+            elapsed = time.perf_counter() - begun
+    finally:
+        _SERIAL_JOBS.clear()
+    return combined(figures, elapsed)
+
+
 def main(args: argparse.Namespace) -> int:
     """Print the harness overhead and the run time, serial and with each ``--workers`` count.
 
     Executors are measured in turn, ``--repeat`` times; the repeat with the least elapsed
     time of each is shown (the machine is shared and noisy). Every serial repeat runs in a
     process forked from this one, as each worker process is (:func:`serial_figure`), so
-    that the elapsed times compare like with like. Without ``--suite``, a small
-    slice (:data:`DEFAULT_SUITE`, :data:`DEFAULT_COUNT` problems per robot). Progress on
-    stderr unless ``--quiet``.
+    that the elapsed times compare like with like. After each worker count, as many
+    independent serial processes on a split of the same jobs (:func:`independent_figure`):
+    what the machine itself gives that many processes, beside what the pool gets.
+    Without ``--suite``, a small slice (:data:`DEFAULT_SUITE`, :data:`DEFAULT_COUNT`
+    problems per robot). Progress on stderr unless ``--quiet``.
     """
     if args.repeat < 1:
         raise IkBenchError(f"--repeat must be >= 1, got {args.repeat}")
@@ -111,22 +149,40 @@ def main(args: argparse.Namespace) -> int:
     counts = args.workers or [2]
     say = _progress(args.quiet)
     say(f"{len(jobs)} solves ({', '.join(selection.suite_names)}), each executor {args.repeat}x")
-    best: dict[int, OverheadFigure] = {}
+    best: dict[tuple[str, int], OverheadFigure] = {}
+
+    def keep(figure: OverheadFigure, label: str) -> None:
+        say(f"{label}: {figure.elapsed_s:.1f} s")
+        key = (figure.executor, figure.workers)
+        if key not in best or figure.elapsed_s < best[key].elapsed_s:
+            best[key] = figure
+
     for run in range(1, max(1, args.repeat) + 1):
-        executors: list[Executor] = [SerialExecutor(), *(make_executor(workers=n) for n in counts)]
-        for position, executor in enumerate(executors):
+        label = f"run {run}/{args.repeat}"
+        serial = serial_figure(jobs, quiet=args.quiet, description=f"{label}, serial")
+        keep(serial, f"{label}, serial")
+        for count in counts:
+            executor = make_executor(workers=count)
             name = f"{executor.name} ({executor.workers} worker{'s' * (executor.workers > 1)})"
-            label = f"run {run}/{args.repeat}, {name}"
-            if executor.name == "serial":
-                figure = serial_figure(jobs, quiet=args.quiet, description=label)
-            else:
-                figure = measure_overhead(jobs, executor, quiet=args.quiet, description=label)
-            say(f"{label}: {figure.elapsed_s:.1f} s")
-            if position not in best or figure.elapsed_s < best[position].elapsed_s:
-                best[position] = figure
-    figures = [best[i] for i in sorted(best)]
+            described = f"{label}, {name}"
+            figure = measure_overhead(jobs, executor, quiet=args.quiet, description=described)
+            keep(figure, described)
+            if count > 1:
+                say(f"{label}, {count} independent serial processes")
+                alone = independent_figure(jobs, count, serial.job_seconds)
+                if alone is not None:
+                    keep(alone, f"{label}, {count} independent serial processes")
+    figures = list(best.values())
     print(format_overhead_table(figures))
+    serial_s = best[("serial", 1)].elapsed_s
     for figure in figures[1:]:
-        share = figure.elapsed_s / figures[0].elapsed_s
-        print(f"{figure.workers} workers: {100 * share:.0f}% of the serial wall time")
+        share = 100 * figure.elapsed_s / serial_s
+        if figure.executor == "independent":
+            print(
+                f"{figure.workers} independent serial processes on a split of the same jobs: "
+                f"{share:.0f}% of the serial wall time (what this machine gives "
+                f"{figure.workers} processes, with no harness between them)"
+            )
+        else:
+            print(f"{figure.workers} workers: {share:.0f}% of the serial wall time")
     return 0

@@ -16,11 +16,12 @@ per method variant and structure in each process, or a per-solve method's ``prep
 
 from __future__ import annotations
 
+import heapq
 import math
 import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +29,7 @@ import pandas as pd
 
 from ikbench.bench.run.batch import progress_bar
 from ikbench.bench.run.executors import Executor, solve_batches
-from ikbench.bench.run.job import Job
+from ikbench.bench.run.job import Job, solver_key
 from ikbench.bench.run.store import ResultStore
 
 
@@ -47,6 +48,8 @@ class OverheadFigure:
         prepare_s: Sum of the rows' ``prepare_time_s`` (set-up outside the timer: each
             prepared solver's build, once per method variant, structure and process, and
             the per-solve methods' ``prepare``), s; part of ``harness_s``.
+        job_seconds: Each job's harness time (method, set-up and harness), s, in job order.
+        ratios: Each solve's harness time / method time (solves with a method time).
     """
 
     executor: str
@@ -57,6 +60,8 @@ class OverheadFigure:
     elapsed_s: float
     median_ratio: float
     prepare_s: float = 0.0
+    job_seconds: tuple[float, ...] = field(default=(), repr=False, compare=False)
+    ratios: tuple[float, ...] = field(default=(), repr=False, compare=False)
 
     @property
     def overhead(self) -> float:
@@ -99,6 +104,7 @@ def measure_overhead(
             bar.update(len(batch))
         elapsed = time.perf_counter() - start
     h, m = np.array(list(harness.values())), np.array([method[i] for i in harness])
+    ratios = h[m > 0] / m[m > 0]
     return OverheadFigure(
         executor.name,
         executor.workers,
@@ -106,8 +112,46 @@ def measure_overhead(
         float(m.sum()),
         float(h.sum()),
         elapsed,
-        float(np.median(h[m > 0] / m[m > 0])) if (m > 0).any() else float("nan"),
+        float(np.median(ratios)) if ratios.size else float("nan"),
         float(prepare),
+        tuple(harness.get(i, 0.0) for i in range(len(jobs))),
+        tuple(ratios.tolist()),
+    )
+
+
+def split_by_solver(jobs: Sequence[Job], seconds: Sequence[float], parts: int) -> list[list[int]]:
+    """The job indices cut into ``parts`` lists of whole solver groups (a method variant
+    and structure, :func:`~ikbench.bench.run.job.solver_key`), balanced by ``seconds``
+    (each job's measured time): the longest group first into the part with the least so
+    far (each part then prepares only its own groups, as a worker keeps to its group)."""
+    groups: dict[object, list[int]] = {}
+    for index, job in enumerate(jobs):
+        groups.setdefault(solver_key(job), []).append(index)
+    loads = [(0.0, part) for part in range(parts)]
+    split: list[list[int]] = [[] for _ in range(parts)]
+    by_time = sorted(groups.values(), key=lambda g: -sum(seconds[i] for i in g))
+    for group in by_time:
+        load, part = heapq.heappop(loads)
+        split[part] += group
+        heapq.heappush(loads, (load + sum(seconds[i] for i in group), part))
+    return [sorted(part) for part in split]
+
+
+def combined(figures: Sequence[OverheadFigure], elapsed_s: float) -> OverheadFigure:
+    """One figure of ``figures`` measured at once in separate processes (sums, and the
+    median of every solve's ratio), over ``elapsed_s`` of wall time."""
+    ratios = [r for f in figures for r in f.ratios]
+    return OverheadFigure(
+        "independent",
+        len(figures),
+        sum(f.solves for f in figures),
+        sum(f.method_s for f in figures),
+        sum(f.harness_s for f in figures),
+        elapsed_s,
+        float(np.median(ratios)) if ratios else float("nan"),
+        sum(f.prepare_s for f in figures),
+        (),
+        tuple(ratios),
     )
 
 

@@ -20,7 +20,11 @@ import scaling_methods
 from _paths import REPO, TESTS_DIR
 
 from ikbench.bench.cli import main
-from ikbench.bench.measure.overhead import format_overhead_table, measure_overhead
+from ikbench.bench.measure.overhead import (
+    format_overhead_table,
+    measure_overhead,
+    split_by_solver,
+)
 from ikbench.bench.measure.speed import available_variants
 from ikbench.bench.results import TIMING_COLUMNS, results_frame
 from ikbench.bench.run import executors, worker_pool
@@ -36,7 +40,7 @@ from ikbench.bench.run.executors import (
     local_cluster,
     make_executor,
 )
-from ikbench.bench.run.job import Job, row_key
+from ikbench.bench.run.job import Job, row_key, solver_key
 from ikbench.bench.run.store import STORE_NAME, ResultStore, StoreError, read_rows
 from ikbench.bench.run.worker_pool import IN_FLIGHT, WorkerPool
 from ikbench.methods import parse_method_spec
@@ -643,6 +647,33 @@ def test_harness_overhead_is_measured_around_each_solve() -> None:
     assert figure.solves == 4 and figure.method_s >= 2 * 0.02
     assert figure.harness_s >= figure.method_s and figure.elapsed_s >= figure.harness_s
     assert "serial" in format_overhead_table([figure])
+
+
+def test_the_independent_split_keeps_groups_whole_and_balances_their_times() -> None:
+    problems = build_suite("pose", 6, robots=["panda", "ur5"])
+    variants = [parse_method_spec(m) for m in ("spring_zeta", "dls_nullspace", "multiplier")]
+    jobs = [Job(p, v, "pose") for p in problems for v in variants]
+    seconds = [0.01 if job.variant.name == "multiplier" else 0.001 for job in jobs]
+    parts = split_by_solver(jobs, seconds, 2)
+    assert sorted(i for part in parts for i in part) == list(range(len(jobs)))
+    for part in parts:  # no group is cut
+        keys = {solver_key(jobs[i]) for i in part}
+        assert all(solver_key(job) not in keys for i, job in enumerate(jobs) if i not in part)
+    loads = sorted(sum(seconds[i] for i in part) for part in parts)
+    assert loads == pytest.approx([0.072, 0.072])  # one slow group and two quick, each
+
+
+@pytest.mark.slow
+def test_independent_processes_solve_every_job_once() -> None:
+    from ikbench.bench.cli.overhead import independent_figure, serial_figure
+
+    jobs = paper_jobs("spring_zeta", "dls_nullspace")[:6]
+    serial = serial_figure(jobs, quiet=True, description="serial")
+    assert len(serial.job_seconds) == len(jobs) and min(serial.job_seconds) > 0
+    figure = independent_figure(jobs, 2, serial.job_seconds)
+    assert figure is not None and figure.executor == "independent" and figure.workers == 2
+    assert figure.solves == len(jobs) and len(figure.ratios) == len(jobs)
+    assert 0 < figure.method_s <= figure.harness_s and figure.elapsed_s > 0
 
 
 def test_speed_report_skips_unregistered_methods_with_a_note() -> None:
