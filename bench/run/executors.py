@@ -362,6 +362,12 @@ class DaskExecutor:
         return stack.enter_context(Client(cluster))
 
     def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
+        for batch in self.batches(jobs):
+            yield from batch
+
+    def batches(self, jobs: Sequence[Job]) -> Iterator[list[tuple[int, Solve]]]:
+        """:meth:`solves`, a chunk (one Dask task) at a time; a job run alone after a
+        killed worker, by itself."""
         from distributed import KilledWorker
 
         with ExitStack() as stack:
@@ -383,13 +389,14 @@ class DaskExecutor:
                         continue
                     except Exception as exc:  # the task failed outside the solves
                         outcomes = [f"{type(exc).__name__}: {exc}"] * len(indices)
-                    for index, outcome in zip(indices, outcomes, strict=True):
-                        if isinstance(outcome, str):
-                            yield self._failed(index, jobs[index], outcome)
-                        else:
-                            yield self._finished(index, jobs[index], outcome)
+                    yield [
+                        self._failed(index, jobs[index], outcome)
+                        if isinstance(outcome, str)
+                        else self._finished(index, jobs[index], outcome)
+                        for index, outcome in zip(indices, outcomes, strict=True)
+                    ]
                 for index in sorted(suspects):
-                    yield self._alone(client, index, jobs[index])
+                    yield [self._alone(client, index, jobs[index])]
             finally:
                 client.cancel(list(futures))
 
