@@ -107,10 +107,12 @@ def independent_figure(
     between the processes (no parent handing out jobs, no rows crossing a pipe). Its
     elapsed time is what this machine gives that many processes on these jobs: the
     ceiling of the worker pool's figure (on a shared VM the methods themselves take
-    longer when every core is busy). None without ``fork``."""
+    longer when every core is busy). None without ``fork`` or without jobs."""
     if fork_context().get_start_method() != "fork":
         return None
     parts = [part for part in split_by_solver(jobs, seconds, processes) if part]
+    if not parts:
+        return None
     _SERIAL_JOBS[:] = jobs
     warm_rows(jobs)
     preload_imports(job.variant.name for job in jobs)

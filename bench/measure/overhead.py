@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from ikbench.bench.run.batch import progress_bar
-from ikbench.bench.run.executors import Executor, solve_batches
+from ikbench.bench.run.executors import Executor
 from ikbench.bench.run.job import Job, solver_key
 from ikbench.bench.run.store import ResultStore
 
@@ -90,7 +90,7 @@ def measure_overhead(
         progress_bar(len(jobs), quiet=quiet, description=description) as bar,
     ):
         start = time.perf_counter()
-        for batch in solve_batches(executor, jobs):
+        for batch in executor.batches(jobs):
             before = time.perf_counter()  # the rows that finished together, in one write
             store.extend([s.row for _, s in batch], [s.encoded for _, s in batch])
             stored = (time.perf_counter() - before) / len(batch)  # each row's share

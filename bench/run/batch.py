@@ -21,12 +21,7 @@ from tqdm.auto import tqdm
 
 from ikbench.bench.processes import interrupt_on_stop_signals
 from ikbench.bench.results import write_results
-from ikbench.bench.run.executors import (
-    Executor,
-    SerialExecutor,
-    executor_metadata,
-    solve_batches,
-)
+from ikbench.bench.run.executors import Executor, SerialExecutor, executor_metadata
 from ikbench.bench.run.job import Job, SolveKey, row_key
 from ikbench.bench.run.solve import Solve
 from ikbench.bench.run.store import ResultStore, ordered_rows
@@ -140,7 +135,7 @@ def run_jobs(
     shown: tuple[int, int] | None = None  # as the bar says them
     shown_at = -math.inf
     with progress_bar(len(jobs), quiet=quiet, description=description) as bar:
-        for batch in solve_batches(executor, jobs):
+        for batch in executor.batches(jobs):
             if store is not None:  # the rows that finished together, in one write
                 store.extend([s.row for _, s in batch], [s.encoded for _, s in batch])
             for index, solve in batch:

@@ -48,11 +48,10 @@ class Executor(Protocol):
     workers: int
     harness_time_s: dict[int, float]
 
-    def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]: ...
-
     def batches(self, jobs: Sequence[Job]) -> Iterator[list[tuple[int, Solve]]]:
-        """:meth:`solves` in the lists that finish together (a group judged in one pass, a
-        worker's message): a store writes each list in one write (:func:`solve_batches`)."""
+        """(job index, Solve) of every job, in the lists that finish together (a group
+        judged in one pass, a worker's message, a Dask task's chunk), each yielded as it
+        finishes: a store writes each list in one write."""
         ...
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
@@ -70,15 +69,6 @@ def _process_map(fn: Callable[[Any], Any], items: Sequence[Any], workers: int) -
         return
     with process_pool(workers) as pool:
         yield from pool.map(fn, items)
-
-
-def solve_batches(executor: Executor, jobs: Sequence[Job]) -> Iterator[list[tuple[int, Solve]]]:
-    """The executor's solves in the lists that finish together (its ``batches``), or one
-    by one for an executor without them."""
-    batches = getattr(executor, "batches", None)
-    if batches is None:
-        return ([finished] for finished in executor.solves(jobs))
-    return batches(jobs)
 
 
 def solver_runs(jobs: Sequence[Job], order: Sequence[int]) -> Iterator[list[int]]:
@@ -106,11 +96,11 @@ class SerialExecutor:
     def __init__(self) -> None:
         self.harness_time_s: dict[int, float] = {}
 
-    def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
+    def batches(self, jobs: Sequence[Job]) -> Iterator[list[tuple[int, Solve]]]:
         """The solves grouped by method variant and structure
-        (:func:`~ikbench.bench.run.job.grouped_order`, as a worker process runs them), each
-        yielded as it finishes (the store gets every finished one; ``results.csv`` is in
-        job order). This process's solver cache
+        (:func:`~ikbench.bench.run.job.grouped_order`, as a worker process runs them), a
+        group at a time, as it finishes (the store gets every finished one; ``results.csv``
+        is in job order). This process's solver cache
         (:data:`~ikbench.bench.run.solve.SOLVERS`, larger than the method variants times
         structures of any one suite) prepares each method variant and structure once, and
         a solver answers its queries one after the other, as in a user's loop, instead of
@@ -119,11 +109,6 @@ class SerialExecutor:
         Up to :data:`~ikbench.bench.run.solve.GROUP_JOBS` jobs of one solver are timed
         before they are judged (:func:`~ikbench.bench.run.solve.solve_group`): a crash (a
         solve that ends the process) loses those of its group."""
-        for batch in self.batches(jobs):
-            yield from batch
-
-    def batches(self, jobs: Sequence[Job]) -> Iterator[list[tuple[int, Solve]]]:
-        """:meth:`solves`, a group at a time (its jobs are judged together)."""
         for run in solver_runs(jobs, grouped_order(jobs)):
             solved = solve_group([jobs[i] for i in run])
             for index, (solve, seconds) in zip(run, solved, strict=True):
@@ -162,14 +147,10 @@ class ProcessExecutor:
         self.pool = WorkerPool(workers, time_limit_s=time_limit_s, setup=setup)
         self.harness_time_s: dict[int, float] = {}
 
-    def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
-        for batch in self.batches(jobs):
-            yield from batch
-
     def batches(self, jobs: Sequence[Job]) -> Iterator[list[tuple[int, Solve]]]:
-        """:meth:`solves`, as the workers' messages bring them."""
+        """The solves as the workers' messages bring them."""
+        encoded = self.pool.encoded  # each row's store line, as its worker made it
         for finished in self.pool.imap_batches(jobs):
-            encoded = self.pool.encoded  # the run's, made when it starts
             batch = []
             for index, row, elapsed in finished:
                 self.harness_time_s[index] = elapsed
@@ -361,13 +342,9 @@ class DaskExecutor:
         cluster = stack.enter_context(local_cluster(self.workers))
         return stack.enter_context(Client(cluster))
 
-    def solves(self, jobs: Sequence[Job]) -> Iterator[tuple[int, Solve]]:
-        for batch in self.batches(jobs):
-            yield from batch
-
     def batches(self, jobs: Sequence[Job]) -> Iterator[list[tuple[int, Solve]]]:
-        """:meth:`solves`, a chunk (one Dask task) at a time; a job run alone after a
-        killed worker, by itself."""
+        """The solves a chunk (one Dask task) at a time; a job run alone after a killed
+        worker, by itself."""
         from distributed import KilledWorker
 
         with ExitStack() as stack:

@@ -126,40 +126,12 @@ def row_key(row: Mapping[str, Any]) -> SolveKey:
     )
 
 
-def _hashable(value: Any) -> Any:
-    """``value``, or its ``repr`` when it cannot be hashed (a list parameter)."""
-    try:
-        hash(value)
-    except TypeError:
-        return repr(value)
-    return value
-
-
 def solver_key(job: Job) -> SolverKey:
     """Which prepared solver answers ``job``: its method, every parameter value, and the
     :func:`~ikbench.methods.framework.prepared.structure_key` of its problem (the start
     does not matter), and whether the suite keeps traces."""
     variant = job.variant
-    return variant.name, _params_key(variant), structure_key(job.problem), job.record_traces
-
-
-PARAMS_KEYS_KEPT = 4096  # variants' parameter keys kept per process (all forgotten beyond)
-_PARAMS_KEYS: dict[int, tuple[MethodVariant, tuple]] = {}
-
-
-def _params_key(variant: MethodVariant) -> tuple:
-    """The variant's parameter values as a sorted, hashable tuple, made once per variant
-    object (a run's jobs share their variant objects; a variant is frozen: its values are
-    set when it is made), instead of for every job each time its solver is looked up
-    (about 2 us a job, three times a solve)."""
-    kept = _PARAMS_KEYS.get(id(variant))
-    if kept is not None and kept[0] is variant:
-        return kept[1]
-    if len(_PARAMS_KEYS) >= PARAMS_KEYS_KEPT:
-        _PARAMS_KEYS.clear()
-    key = tuple(sorted((k, _hashable(v)) for k, v in variant.params.items()))
-    _PARAMS_KEYS[id(variant)] = (variant, key)  # holding the variant keeps its id its own
-    return key
+    return variant.name, variant.params_key, structure_key(job.problem), job.record_traces
 
 
 def grouped_order(jobs: Sequence[Job]) -> list[int]:

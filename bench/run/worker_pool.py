@@ -346,10 +346,14 @@ class PendingJobs:
         self._groups: dict[SolverKey, deque[tuple[int, Job]]] = {}
         for index, job in enumerate(jobs):
             self._groups.setdefault(solver_key(job), deque()).append((index, job))
-        self.total = len(jobs)  # jobs left, of every group
 
     def __bool__(self) -> bool:
         return bool(self._groups)
+
+    @property
+    def total(self) -> int:
+        """Jobs left, of every group."""
+        return sum(map(len, self._groups.values()))
 
     def take(
         self, group: SolverKey | None, busy: set[SolverKey]
@@ -365,7 +369,6 @@ class PendingJobs:
             group = next(free, largest)
         queue = self._groups[group]
         index, job = queue.popleft()
-        self.total -= 1
         if not queue:
             del self._groups[group]
         return group, index, job
@@ -376,7 +379,6 @@ class PendingJobs:
         if group is None or not queue:
             return None
         taken = queue.popleft()
-        self.total -= 1
         if not queue:
             del self._groups[group]
         return taken
@@ -389,7 +391,6 @@ class PendingJobs:
     def put_back(self, index: int, job: Job) -> None:
         """A job to run again first (its worker died): at the head of its group."""
         key = solver_key(job)
-        self.total += 1
         if key in self._groups:
             self._groups[key].appendleft((index, job))
         else:
@@ -496,7 +497,7 @@ class WorkerPool:
         pending = PendingJobs(jobs)
         remaining = len(jobs)
         self._retried, self._jobs = {}, jobs
-        self.encoded = {}
+        self.encoded.clear()  # in place: a caller may hold the dict (ProcessExecutor)
         warm_rows(jobs)
         try:
             self._pool = self._start_workers(min(self.workers, len(jobs)))

@@ -18,6 +18,7 @@ import inspect
 import pkgutil
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from types import ModuleType
 from typing import Any
 
@@ -245,12 +246,29 @@ class MethodVariant:
         (:func:`ikbench.methods.framework.interface.method_distributions`)."""
         return method_distributions(get_method_class(self.name), self.params)
 
+    @cached_property
+    def params_key(self) -> tuple[tuple[str, Any], ...]:
+        """Every parameter value as a sorted, hashable tuple (a value that cannot be hashed,
+        e.g. a list, as its ``repr``): what keys a prepared solver, made once per variant
+        (a run's jobs share their variant objects, and a variant's values are set when it
+        is made) instead of at every look-up (about 2 us a job, three times a solve)."""
+        return tuple(sorted((k, _hashable(v)) for k, v in self.params.items()))
+
     @property
     def label(self) -> str:
         """``name`` or ``name:key=value,...`` with only the overridden parameters."""
         if not self.overrides:
             return self.name
         return self.name + ":" + ",".join(f"{k}={v}" for k, v in sorted(self.overrides.items()))
+
+
+def _hashable(value: Any) -> Any:
+    """``value``, or its ``repr`` when it cannot be hashed (a list parameter)."""
+    try:
+        hash(value)
+    except TypeError:
+        return repr(value)
+    return value
 
 
 def _parse_value(text: str, default: Any) -> Any:

@@ -497,8 +497,10 @@ class _CountingFile:
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_the_store_writes_the_rows_that_finish_together_at_once(
-    tmp_path: Path, sample_jobs: list[Job], workers: int
+    tmp_path: Path, sample_jobs: list[Job], workers: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    # batches as large as allowed, however long a solve takes on this machine
+    monkeypatch.setattr(worker_pool, "BATCH_SECONDS", 1e6)
     executor = make_executor(workers=workers)
     try:
         with ResultStore(tmp_path) as store:
