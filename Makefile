@@ -5,6 +5,9 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 # solve processes, one per core
 WORKERS ?= $(shell nproc 2>/dev/null || echo 2)
+# pytest-xdist processes of make test, one per core (0: the tests in this process, in order);
+# a module's tests stay in one process (--dist loadscope: its module fixtures made once)
+TEST_JOBS ?= $(WORKERS)
 
 .PHONY: bench test test-fast lint typecheck format benchmark reference placo-env clean
 
@@ -22,7 +25,7 @@ test: $(STAMP)  ## lint, format check and the test suite (benchmarks run once ea
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/python tools/typecheck.py
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_JOBS) --dist loadscope
 
 # The unit tier: no test marked slow, browser or distributed (docs/testing.md).
 FAST_TIER := not slow and not browser and not distributed

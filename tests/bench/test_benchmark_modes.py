@@ -26,7 +26,14 @@ SELECT = "plugin_counting and paper/test"
 
 def _pytest(tmp_path: Path, plugin: Path, *args: str) -> tuple[subprocess.CompletedProcess, list]:
     count_file = tmp_path / f"count-{len(list(tmp_path.iterdir()))}.txt"
-    env = {k: v for k, v in os.environ.items() if k != "IKBENCH_PLUGINS"}
+    # a pytest of its own: not this run's plugins, nor its xdist worker's identity (with
+    # PYTEST_XDIST_WORKER set, pytest-benchmark takes itself for an xdist worker and refuses
+    # --benchmark-only)
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k != "IKBENCH_PLUGINS" and not k.startswith(("PYTEST_XDIST", "PYTEST_CURRENT"))
+    }
     env["COUNT_FILE"] = str(count_file)
     command = [sys.executable, "-m", "pytest", "tests/benchmarks/test_solve_benchmarks.py"]
     command += ["-q", "-p", "no:cacheprovider", "-k", SELECT, "--ikbench-plugin", str(plugin)]
