@@ -70,6 +70,18 @@ class Evaluation:
         return float(values.max()) if values.size else math.nan
 
 
+_new_evaluation = object.__new__
+
+
+def _evaluation(fields: dict) -> Evaluation:
+    """The :class:`Evaluation` of ``fields`` (every field by name), made without the frozen
+    dataclass's ``__init__`` (its ``object.__setattr__`` per field costs about 3 us a call
+    warm, more in a run, once per evaluation); the same object as ``Evaluation(**fields)``."""
+    evaluation = _new_evaluation(Evaluation)
+    evaluation.__dict__.update(fields)
+    return evaluation
+
+
 def _not_finite(problem: Problem) -> Evaluation:
     """The evaluation of a q that is not finite or not of the robot's size: NaN errors."""
     nan_levels = np.full(problem.n_levels, np.nan)
@@ -131,20 +143,22 @@ class StructureEvaluator:
         stack = self.stack
         stack.set_query(problem)
         converged = stack.judge(q)
-        level_energy, position, orientation_rad, axes = stack.judged()
+        level_energy, position, orientation_deg, axes = stack.judged(degrees=True)
         violation = self.limits.violation(q)
         step = problem.robot.difference(problem.q0, q)
         n = self._n_targets
-        return Evaluation(
-            finite=True,
-            converged=converged and violation <= LIMIT_TOLERANCE,
-            level_energy=level_energy,
-            target_position_error=position,
-            target_orientation_error_deg=np.degrees(orientation_rad),
-            limit_violation=violation,
-            q_distance=math.sqrt(step.dot(step)),  # np.linalg.norm's own sum, without its cost
-            target_position_axis_error=axes[:n],
-            target_orientation_axis_error_rad=axes[n:],
+        return _evaluation(
+            {
+                "finite": True,
+                "converged": converged and violation <= LIMIT_TOLERANCE,
+                "level_energy": level_energy,
+                "target_position_error": position,
+                "target_orientation_error_deg": orientation_deg,
+                "limit_violation": violation,
+                "q_distance": math.sqrt(step.dot(step)),  # np.linalg.norm's sum, not its cost
+                "target_position_axis_error": axes[:n],
+                "target_orientation_axis_error_rad": axes[n:],
+            }
         )
 
 

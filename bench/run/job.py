@@ -96,12 +96,16 @@ class Job:
             self.attempts.tag,
         )
 
-    @cached_property
+    @property
     def problem_for_start(self) -> Problem:
-        """The problem the method is given: the problem, from :attr:`start` if set."""
-        return (
-            self.problem if self.start is None else dataclasses.replace(self.problem, q0=self.start)
-        )
+        """The problem the method is given: the problem, from :attr:`start` if set (one
+        object per job: the caches keyed by problem object see one problem)."""
+        return self.problem if self.start is None else self._problem_from_start
+
+    @cached_property
+    def _problem_from_start(self) -> Problem:
+        assert self.start is not None, "asked only for a job with a start"
+        return dataclasses.replace(self.problem, q0=self.start)
 
     def starting_at(self, start: np.ndarray) -> Job:
         """This job from another start."""

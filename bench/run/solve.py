@@ -80,17 +80,25 @@ def describe_method(job: Job) -> str:
     return f"method {job.variant.label!r}" + (f" (plugin {origin})" if origin else "")
 
 
+_UNJUDGED = (Status.ERROR, Status.TIMEOUT, Status.NOT_APPLICABLE)
+
+
 def status_of(result: Result, converged: bool, finite: bool) -> Status:
     """The harness status: ``converged`` only when the common evaluator says so."""
-    if result.status in (Status.ERROR, Status.TIMEOUT, Status.NOT_APPLICABLE):
-        return Status(result.status)
+    if result.status in _UNJUDGED:
+        return _as_status(result.status)
     if not finite:
         return Status.DIVERGED
     if converged:
         return Status.CONVERGED
     if result.status == Status.CONVERGED:
         return Status.UNVERIFIED
-    return Status(result.status)
+    return _as_status(result.status)
+
+
+def _as_status(status: Any) -> Status:
+    """``Status(status)``, without its cost (about 1 us) for what is a Status already."""
+    return status if status.__class__ is Status else Status(status)
 
 
 def judge(
@@ -218,6 +226,9 @@ class SolverCache:
         self.size = size
         self.built = 0
         self._solvers: OrderedDict[SolverKey, PreparedSolver] = OrderedDict()
+        # the key last asked for (the same object for a group's jobs) and its solver: found
+        # without hashing the key again (its structure is a nested tuple)
+        self._last: tuple[SolverKey, PreparedSolver] | None = None
 
     def __len__(self) -> int:
         return len(self._solvers)
@@ -225,13 +236,18 @@ class SolverCache:
     def clear(self) -> None:
         """Forget every solver (a new worker process starts empty)."""
         self._solvers.clear()
+        self._last = None
 
     def solver(self, job: Job, key: SolverKey) -> tuple[PreparedSolver, float]:
         """(solver, s): the prepared solver of ``key`` and the seconds this call spent
         building it (0.0 when it was cached). Raises what building raises."""
+        last = self._last
+        if last is not None and last[0] is key:  # the most recently used already
+            return last[1], 0.0
         solver = self._solvers.get(key)
         if solver is not None:
             self._solvers.move_to_end(key)
+            self._last = key, solver
             return solver, 0.0
         start = time.perf_counter()
         solver = prepare_solver(
@@ -245,6 +261,7 @@ class SolverCache:
         self._solvers[key] = solver
         if len(self._solvers) > self.size:
             self._solvers.popitem(last=False)
+        self._last = (key, solver) if key in self._solvers else None  # kept (size > 0)
         return solver, elapsed
 
 

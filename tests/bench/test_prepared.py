@@ -8,6 +8,7 @@ import pickle
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
 import prepared_methods
 import pytest
 from _plugin_sources import sandbox_registry
@@ -18,11 +19,11 @@ from ikbench.bench.cli.listing import main as list_main
 from ikbench.bench.run.batch import run_jobs
 from ikbench.bench.run.executors import ProcessExecutor, SerialExecutor
 from ikbench.bench.run.job import Attempts, Job, grouped_order, solver_key
-from ikbench.bench.run.solve import GROUP_JOBS, SOLVERS, SolverCache
+from ikbench.bench.run.solve import GROUP_JOBS, SOLVERS, SolverCache, status_of
 from ikbench.bench.run.worker_pool import BATCH_SECONDS, MessageEncoder, PendingJobs, WorkerPool
 from ikbench.methods import parse_method_spec
 from ikbench.methods.framework.prepared import PER_SOLVE, PREPARED
-from ikbench.problems import Problem, Status, build_suite
+from ikbench.problems import Problem, Result, Status, build_suite
 
 __all__ = ("sandbox_registry",)
 prepared_methods.register()
@@ -150,6 +151,36 @@ def test_the_solver_cache_is_bounded_and_drops_the_least_recently_used(
     assert len(cache) == 1 and cache.built == 2
     cache.solver(panda, solver_key(panda))
     assert cache.built == 3  # panda was dropped, so it is built again
+
+
+def test_the_most_recent_solver_is_found_again_only_while_the_cache_keeps_it(
+    problems: list[Problem],
+) -> None:
+    panda = _jobs([problems[0]], "test_counts_prepares")[0]
+    key = solver_key(panda)
+    kept = SolverCache(size=4)
+    first = kept.solver(panda, key)[0]
+    assert kept.solver(panda, key) == (first, 0.0) and kept.built == 1
+    kept.clear()
+    assert kept.solver(panda, key)[1] > 0 and kept.built == 2  # forgotten with the rest
+    none_kept = SolverCache(size=0)
+    for _ in range(3):  # the same key object every time, and nothing kept: built each time
+        none_kept.solver(panda, key)
+    assert none_kept.built == 3 and len(none_kept) == 0
+
+
+def test_a_method_status_given_as_text_becomes_the_status() -> None:
+    def judged(status: object, converged: bool, finite: bool = True) -> Status:
+        result = Result(q=np.zeros(1), status=status, iterations=1)  # type: ignore[arg-type]
+        return status_of(result, converged, finite)
+
+    assert judged("max_iter", False) is Status.MAX_ITER
+    assert judged("error", True) is Status.ERROR
+    assert judged("converged", False) is Status.UNVERIFIED
+    assert judged(Status.CONVERGED, True) is Status.CONVERGED
+    assert judged("max_iter", False, finite=False) is Status.DIVERGED
+    with pytest.raises(ValueError):
+        judged("finished", False)
 
 
 def test_pending_jobs_keep_a_worker_on_its_structure(problems: list[Problem]) -> None:
