@@ -5,9 +5,10 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 # solve processes, one per core
 WORKERS ?= $(shell nproc 2>/dev/null || echo 2)
-# pytest-xdist processes of make test, one per core (0: the tests in this process, in order);
-# a module's tests stay in one process (--dist loadscope: its module fixtures made once)
-TEST_JOBS ?= $(WORKERS)
+# pytest-xdist processes of make test, one per core up to 4 (0: the tests in this process,
+# in order); a module's tests stay in one process (--dist loadscope: its module fixtures
+# made once). Each process takes about 0.5 GB, and beyond 4 the longest modules set the time.
+TEST_JOBS ?= $(shell n=$(WORKERS); echo $$(( n < 4 ? n : 4 )))
 
 .PHONY: bench test test-fast lint typecheck format benchmark reference placo-env clean
 
