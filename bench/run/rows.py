@@ -254,8 +254,8 @@ class ProblemColumns:
                 for reference in references
             ),
             tuple(
-                _frozen(vector("t{i}_target_mm", np.asarray(t.position) * mm))
-                for t in problem.targets
+                _frozen(vector(f"t{i}_target_mm", np.asarray(t.position) * mm))
+                for i, t in enumerate(problem.targets)
             ),
         )
 

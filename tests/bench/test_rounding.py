@@ -1,10 +1,17 @@
-"""The compiled rounding gives the numbers of the text round trip, bit for bit."""
+"""The compiled rounding gives the numbers of the text round trip, bit for bit, and the row
+builder rounds each vector to its declared column's digits."""
 
 import numpy as np
 import pytest
+from _factories import two_level_problem
 
+from ikbench.bench import schema
 from ikbench.bench.results import significant
+from ikbench.bench.run import rows
+from ikbench.bench.run.job import Job
 from ikbench.bench.run.rounding import _POWERS, _round_kernel, rounded
+from ikbench.bench.run.solve import solve_job
+from ikbench.methods import parse_method_spec
 
 
 def _same_bits(got: np.ndarray, expected: np.ndarray) -> bool:
@@ -65,3 +72,21 @@ def test_rounded_takes_any_layout_and_leaves_its_input_alone():
         assert _same_bits(rounded(given, 12), significant(given, 12))
         assert np.array_equal(np.asarray(given, dtype=float), before)
     assert rounded(np.zeros(0)).shape == (0,)
+
+
+def test_every_vector_of_a_row_is_rounded_as_its_declared_column(monkeypatch):
+    # a misspelt name (e.g. "t{i}_target_mm" unformatted) would fall back to 12 digits
+    # silently; every name the row builder rounds must be a declared column
+    names: list[str] = []
+    original = rows.vector
+
+    def recording(name, values):
+        names.append(name)
+        return original(name, values)
+
+    monkeypatch.setattr(rows, "vector", recording)
+    job = Job(two_level_problem(3), parse_method_spec("spring_zeta"), record_traces=True)
+    row = solve_job(job).row
+    assert {"t0_target_mm", "t1_target_mm", "q_final_rad", "posture_final_mm"} <= set(names)
+    assert [name for name in names if schema.column_of(name) is None] == []
+    assert all(name in row for name in names)
