@@ -26,6 +26,7 @@ from ikbench.problems.compiled import jit
 from ikbench.problems.kinematics import TaskStack
 from ikbench.problems.problem import Problem
 from ikbench.problems.robot import Robot
+from ikbench.problems.structure_memo import LastStructure
 
 LIMIT_TOLERANCE = 1e-6  # rad or length unit: a configuration further outside is not a solution
 EVALUATORS_PER_ROBOT = 64  # prepared structures kept per robot (least recently used dropped)
@@ -173,20 +174,16 @@ _EVALUATORS: weakref.WeakKeyDictionary[Robot, OrderedDict[Hashable, StructureEva
 _EVALUATORS_LOCK = threading.Lock()
 
 
-# the evaluator last asked for, with its robot (weakly) and structure
-_LAST: list[tuple[weakref.ref[Robot], Hashable, StructureEvaluator]] = []
+_LAST: LastStructure[StructureEvaluator] = LastStructure()  # the evaluator last asked for
 
 
 def evaluator_for(problem: Problem) -> StructureEvaluator:
     """This process's evaluator of ``problem``'s structure, prepared on first use (kept
     while its robot lives, at most :data:`EVALUATORS_PER_ROBOT` per robot). The one last
     asked for is found without the look-up (a group's jobs share their structure)."""
-    key = evaluation_structure(problem)
-    last = _LAST[0] if _LAST else None
-    if last is not None and last[0]() is problem.robot and last[1] == key:
-        return last[2]
-    evaluator = _evaluator_of(problem, key)
-    _LAST[:] = [(weakref.ref(problem.robot), key, evaluator)]
+    evaluator = _LAST.get(problem)
+    if evaluator is None:
+        evaluator = _LAST.keep(problem, _evaluator_of(problem, evaluation_structure(problem)))
     return evaluator
 
 

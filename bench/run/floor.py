@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from ikbench.problems import Problem, Robot
+from ikbench.problems.structure_memo import LastStructure
 
 RUN_REPEAT = 200  # passes per timing in a run (about 0.5 ms per robot and frame set)
 _FLOORS: dict[tuple, float] = {}
@@ -42,8 +43,16 @@ def floor_time_per_iteration(
     return best
 
 
+_LAST: LastStructure[float] = LastStructure()  # the floor last asked for
+
+
 def run_floor(problem: Problem) -> float:
     """The floor of ``problem``'s robot and target frames in this process (measured once)."""
+    floor = _LAST.get(problem)
+    return _LAST.keep(problem, _floor_of(problem)) if floor is None else floor
+
+
+def _floor_of(problem: Problem) -> float:
     robot = problem.robot
     floors = _BY_STRUCTURE.setdefault(robot, {})
     floor = floors.get(problem.structure)

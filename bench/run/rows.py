@@ -29,6 +29,7 @@ from ikbench.problems import Evaluation, Problem, Result, Robot
 from ikbench.problems.best_known import KNOWN_SOURCE
 from ikbench.problems.evaluation import evaluation_structure
 from ikbench.problems.stopping import ORIENTATION_TOL_DEG, POSITION_TOL_MM, TRACIK_AXIS_TOL
+from ikbench.problems.structure_memo import LastStructure
 
 
 def _nan_if_none(value: float | None, scale: float = 1.0) -> float:
@@ -206,9 +207,17 @@ class RowLayout:
 _LAYOUTS: weakref.WeakKeyDictionary[Robot, dict[Hashable, RowLayout]] = weakref.WeakKeyDictionary()
 
 
+_LAST_LAYOUT: LastStructure[RowLayout] = LastStructure()  # the layout last asked for
+
+
 def row_layout(problem: Problem) -> RowLayout:
     """This process's :class:`RowLayout` of ``problem``'s structure (kept while its robot
-    lives)."""
+    lives; the one last asked for found without the look-up)."""
+    layout = _LAST_LAYOUT.get(problem)
+    return _LAST_LAYOUT.keep(problem, _layout_of(problem)) if layout is None else layout
+
+
+def _layout_of(problem: Problem) -> RowLayout:
     layouts = _LAYOUTS.setdefault(problem.robot, {})
     key = evaluation_structure(problem)
     layout = layouts.get(key)
