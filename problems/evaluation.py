@@ -144,7 +144,7 @@ class StructureEvaluator:
         stack = self.stack
         stack.set_query(problem)
         converged = stack.judge(q)
-        level_energy, position, orientation_deg, axes = stack.judged(degrees=True)
+        level_energy, position, orientation_rad, axes = stack.judged()
         violation = self.limits.violation(q)
         step = problem.robot.difference(problem.q0, q)
         n = self._n_targets
@@ -154,7 +154,7 @@ class StructureEvaluator:
                 "converged": converged and violation <= LIMIT_TOLERANCE,
                 "level_energy": level_energy,
                 "target_position_error": position,
-                "target_orientation_error_deg": orientation_deg,
+                "target_orientation_error_deg": np.degrees(orientation_rad),
                 "limit_violation": violation,
                 "q_distance": math.sqrt(step.dot(step)),  # np.linalg.norm's sum, not its cost
                 "target_position_axis_error": axes[:n],

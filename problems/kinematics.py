@@ -205,17 +205,13 @@ class TaskStack:
         pin.computeJointJacobians(self.model, self.data, q)
         return bool(judge_stack(self.floats, self.ints))
 
-    def judged(
-        self, degrees: bool = False
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def judged(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Copies of what :meth:`judge` computed: the level energies, the position error
-        norm (length unit) and orientation angle (rad; degrees with ``degrees``,
-        ``np.degrees`` of the angles in rad) per target, and per target the largest
-        |component| of its position error (length unit), then of its angle-axis orientation
-        error (rad; 0 for a position-only target), shape (2 T,)."""
+        norm (length unit) and orientation angle (rad) per target, and per target the
+        largest |component| of its position error (length unit), then of its angle-axis
+        orientation error (rad; 0 for a position-only target), shape (2 T,)."""
         energy, position, orientation, axes = self._judged
-        angles = np.degrees(orientation) if degrees else orientation.copy()
-        return energy.copy(), position.copy(), angles, axes.copy()
+        return energy.copy(), position.copy(), orientation.copy(), axes.copy()
 
 
 QUERIES_KEPT = 4096  # problems' query values kept per process (all forgotten beyond)
