@@ -74,6 +74,15 @@ class OverheadFigure:
         (harness - method - prepare time) / solves."""
         return (self.harness_s - self.method_s - self.prepare_s) / max(1, self.solves)
 
+    @property
+    def harness_share(self) -> float:
+        """The harness's own time as a fraction of the methods' own time: (harness - method
+        - prepare time) / method (NaN without method time). Steadier than the µs per solve
+        on a shared machine, whose speed changes both alike."""
+        if self.method_s <= 0:
+            return math.nan
+        return (self.harness_s - self.method_s - self.prepare_s) / self.method_s
+
 
 def measure_overhead(
     jobs: Sequence[Job], executor: Executor, *, quiet: bool = True, description: str = "solves"
@@ -157,7 +166,8 @@ def combined(figures: Sequence[OverheadFigure], elapsed_s: float) -> OverheadFig
 
 def format_overhead_table(figures: Sequence[OverheadFigure]) -> str:
     """One line per executor: solves, method, harness and prepare seconds, overhead in
-    percent, and the harness's own µs per solve (:attr:`OverheadFigure.harness_per_solve_s`)."""
+    percent, the harness's own µs per solve (:attr:`OverheadFigure.harness_per_solve_s`)
+    and its share of the methods' own time (:attr:`OverheadFigure.harness_share`)."""
     frame = pd.DataFrame(
         {
             "executor": [f.executor for f in figures],
@@ -169,6 +179,7 @@ def format_overhead_table(figures: Sequence[OverheadFigure]) -> str:
             "elapsed_s": [f.elapsed_s for f in figures],
             "overhead_%": [100 * f.overhead for f in figures],
             "harness_us_per_solve": [1e6 * f.harness_per_solve_s for f in figures],
+            "harness_%_of_method": [100 * f.harness_share for f in figures],
             "median_solve_overhead_%": [100 * (f.median_ratio - 1) for f in figures],
         }
     )

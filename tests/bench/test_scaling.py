@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -649,6 +650,14 @@ def test_harness_overhead_is_measured_around_each_solve() -> None:
     assert figure.solves == 4 and figure.method_s >= 2 * 0.02
     assert figure.harness_s >= figure.method_s and figure.elapsed_s >= figure.harness_s
     assert "serial" in format_overhead_table([figure])
+    own = figure.harness_s - figure.method_s - figure.prepare_s
+    assert figure.harness_share == pytest.approx(own / figure.method_s)
+    assert figure.harness_per_solve_s * figure.solves == pytest.approx(own)
+    header, line = format_overhead_table([figure]).splitlines()
+    share = line.split()[header.split().index("harness_%_of_method")]
+    assert float(share) == pytest.approx(100 * figure.harness_share, abs=1e-3)
+    idle = dataclasses.replace(figure, method_s=0.0)
+    assert math.isnan(idle.harness_share)
 
 
 def test_the_independent_split_keeps_groups_whole_and_balances_their_times() -> None:
