@@ -37,6 +37,7 @@ from ikbench.bench.run.rows import warm_rows
 from ikbench.bench.run.solve import GROUP_JOBS, solve_group
 from ikbench.bench.run.store import encode_row
 from ikbench.methods.framework.warmup import ensure_warm
+from ikbench.problems.exceptions import IkBenchError
 
 SKIPPED = 2  # groups left out at the start of each condition (one-time set-up)
 
@@ -81,6 +82,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--robot", default="panda")
     parser.add_argument("--groups", type=int, default=12)
     args = parser.parse_args(argv)
+    if args.groups < 1:
+        parser.error(f"--groups must be >= 1, got {args.groups}")
+    try:
+        measure(args)
+    except IkBenchError as exc:  # an unknown method or robot, a bad parameter: its message
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
+
+
+def measure(args: argparse.Namespace) -> None:
+    """Print the harness per solve under each condition (:func:`main`'s arguments)."""
     ensure_warm()
     count = args.groups + SKIPPED
     mine = groups_of(args.method, args.robot, 3 * count)  # the problems of three conditions

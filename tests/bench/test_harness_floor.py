@@ -34,3 +34,17 @@ def test_harness_floor_prints_every_condition_with_a_measured_figure() -> None:
         "new problems, dls_nullspace between",
         "problems judged by dls_nullspace before",
     ]
+
+
+def test_harness_floor_refuses_bad_arguments_naming_them() -> None:
+    tool = str(REPO / "tools" / "harness_floor.py")
+    for arguments, named in (
+        (["--groups", "0"], "--groups must be >= 1, got 0"),
+        (["--method", "nosuch"], "unknown method 'nosuch'"),
+        (["--robot", "nosuch", "--groups", "1"], "--robot: unknown robot 'nosuch'"),
+    ):
+        done = subprocess.run(
+            [sys.executable, tool, *arguments], capture_output=True, text=True, timeout=600
+        )
+        assert done.returncode == 2, done.stderr
+        assert named in done.stderr and "Traceback" not in done.stderr
