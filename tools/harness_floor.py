@@ -5,7 +5,7 @@ Run: ``python tools/harness_floor.py [--method spring_zeta] [--other mink] [--ro
 :data:`~ikbench.bench.run.solve.GROUP_JOBS` jobs, solved and judged by
 :func:`~ikbench.bench.run.solve.solve_group` and their store lines encoded, as the serial
 executor does. The harness per solve is the group's elapsed time less its methods' own
-(``wall_time_s``), per job, under four conditions:
+(``wall_time_s``), per job, under five conditions:
 
 - ``warm``: the same group again and again (the floor of this design: code and data hot);
 - ``other method between``: the same group, with a group of ``--other`` solved before each
