@@ -113,7 +113,7 @@ def measure(args: argparse.Namespace) -> None:
         us = [1e6 * s for s in condition(groups, before, same)]
         print(
             f"  {name:32s} median {statistics.median(us):6.1f} us "
-            f"(range {min(us):.1f}-{max(us):.1f}, {len(us)} groups)"
+            f"(range {min(us):.1f}-{max(us):.1f}, {len(us)} group{'s' * (len(us) != 1)})"
         )
 
 

@@ -69,19 +69,23 @@ class OverheadFigure:
         return self.harness_s / self.method_s - 1.0
 
     @property
+    def harness_own_s(self) -> float:
+        """What the harness adds beyond the methods' set-up and queries, s: harness - method
+        - prepare time."""
+        return self.harness_s - self.method_s - self.prepare_s
+
+    @property
     def harness_per_solve_s(self) -> float:
         """What the harness adds per solve beyond the method's set-up and query, s:
-        (harness - method - prepare time) / solves."""
-        return (self.harness_s - self.method_s - self.prepare_s) / max(1, self.solves)
+        :attr:`harness_own_s` / solves."""
+        return self.harness_own_s / max(1, self.solves)
 
     @property
     def harness_share(self) -> float:
-        """The harness's own time as a fraction of the methods' own time: (harness - method
-        - prepare time) / method (NaN without method time). Steadier than the µs per solve
-        on a shared machine, whose speed changes both alike."""
-        if self.method_s <= 0:
-            return math.nan
-        return (self.harness_s - self.method_s - self.prepare_s) / self.method_s
+        """:attr:`harness_own_s` as a fraction of the methods' own time (NaN without method
+        time). Steadier than the µs per solve on a shared machine, whose speed changes both
+        alike."""
+        return self.harness_own_s / self.method_s if self.method_s > 0 else math.nan
 
 
 def measure_overhead(

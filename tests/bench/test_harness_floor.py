@@ -21,7 +21,7 @@ def test_harness_floor_prints_every_condition_with_a_measured_figure() -> None:
     figures = {}
     for line in lines[1:]:
         match = re.fullmatch(
-            r"\s+(.+?)\s+median\s+([\d.]+) us \(range ([\d.]+)-([\d.]+), 1 groups\)", line
+            r"\s+(.+?)\s+median\s+([\d.]+) us \(range ([\d.]+)-([\d.]+), 1 group\)", line
         )
         assert match, line
         name, median, low, high = match.groups()
