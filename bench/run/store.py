@@ -5,7 +5,9 @@ store is JSON Lines (``results.jsonl``): one self-describing object per line, ap
 flushed as solves finish (the rows that finish together, a group judged in one pass or a
 worker's message, in one write), so a Ctrl-C, a killed worker or a killed ``ikbench`` keeps
 every finished row. ``fsync`` runs at most once per ``sync_interval_s`` and on close (an OS
-crash may lose the last second of rows; a killed process loses none). ``results.csv``, the
+crash may lose the last second of rows; a killed process loses none); between writes it
+runs in a thread of its own (:class:`BackgroundSync`), so that the solves do not wait for
+the disk. ``results.csv``, the
 user-facing file, is written from the same rows at the end of a run and on interruption.
 
 A row holds its values as :mod:`ikbench.bench.schema` declares them: vectors (numpy arrays)
@@ -34,6 +36,7 @@ import json
 import math
 import operator
 import os
+import threading
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -239,6 +242,46 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
     return read_lines(path)[0]
 
 
+class BackgroundSync:
+    """One fsync at a time of a store's file, in a thread (``os.fsync`` releases the GIL):
+    a run's solves go on while the disk catches up (an fsync took about 3 ms on the 2-core
+    VM, 6 us of every row's harness time when the run waited for it). A failure is raised
+    by the next :meth:`wait`.
+    """
+
+    def __init__(self) -> None:
+        self._thread: threading.Thread | None = None
+        self._error: OSError | None = None
+
+    def start(self, file: Any) -> bool:
+        """Start an fsync of ``file``'s descriptor; False (none started) while the last one
+        still runs. Raises the last one's error."""
+        if self._thread is not None:
+            if self._thread.is_alive():
+                return False
+            self.wait()
+        self._thread = threading.Thread(
+            target=self._sync, args=(file.fileno(),), name="ikbench-store-fsync", daemon=True
+        )
+        self._thread.start()
+        return True
+
+    def _sync(self, descriptor: int) -> None:
+        try:
+            os.fsync(descriptor)
+        except OSError as exc:
+            self._error = exc
+
+    def wait(self) -> None:
+        """Wait for the fsync under way, if any; raise its error, if it failed."""
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+        error, self._error = self._error, None
+        if error is not None:
+            raise error
+
+
 def _record_key(record: Mapping[str, Any]) -> ProblemKey:
     return str(record["problem_id"]), str(record["problem_hash"])
 
@@ -278,6 +321,7 @@ class ResultStore:
         self._write()  # drops a truncated last line; empties the file for a fresh run
         self._file = self.path.open("ab")
         self._last_sync = time.monotonic()
+        self._background = BackgroundSync()
 
     @staticmethod
     def check(out_dir: Path, *, resume: bool) -> Path:
@@ -319,6 +363,7 @@ class ResultStore:
             raise StoreError(f"{len(missing)} rows to rewrite are not in {self.path}")
         self.rows = [updated.get(key, row) for key, row in zip(stored, self.rows, strict=True)]
         self.references.update((_record_key(record), dict(record)) for record in references)
+        self._background.wait()
         self._file.close()
         self._write()
         self._file = self.path.open("ab")
@@ -344,19 +389,27 @@ class ResultStore:
         )
         self._file.flush()
         self.rows.extend(map(dict, rows))
-        if time.monotonic() - self._last_sync >= self._sync_interval:
-            self.sync()
+        now = time.monotonic()
+        if now - self._last_sync >= self._sync_interval and self._background.start(self._file):
+            self._last_sync = now
 
     def sync(self) -> None:
-        """fsync the store file."""
+        """fsync the store file now (after the one in the background, if any).
+
+        Raises:
+            OSError: this fsync or the last one in the background failed.
+        """
+        self._background.wait()
         os.fsync(self._file.fileno())
         self._last_sync = time.monotonic()
 
     def close(self) -> None:
-        """fsync and close."""
+        """fsync and close (the file is closed even when the fsync fails)."""
         if not self._file.closed:
-            self.sync()
-            self._file.close()
+            try:
+                self.sync()
+            finally:
+                self._file.close()
 
     def __enter__(self) -> ResultStore:
         return self

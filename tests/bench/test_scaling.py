@@ -536,6 +536,49 @@ def test_store_ignores_a_truncated_last_line_and_refuses_a_missing_store(tmp_pat
         read_rows(path)
 
 
+def test_the_store_syncs_in_the_background_and_once_more_on_close(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import threading
+
+    from ikbench.bench.run import store as store_module
+
+    release, synced = threading.Event(), []
+
+    def slow_fsync(descriptor: int) -> None:  # a disk that takes its time
+        synced.append(threading.current_thread().name)
+        if threading.current_thread() is not threading.main_thread():
+            assert release.wait(timeout=30)
+
+    with ResultStore(tmp_path, sync_interval_s=0.0) as store:
+        monkeypatch.setattr(store_module.os, "fsync", slow_fsync)
+        try:
+            store.append({"a": 1})  # returns while its fsync waits for the disk
+            store.append({"a": 2})  # none started: one is under way
+            assert synced == ["ikbench-store-fsync"]
+            assert [row["a"] for row in read_rows(tmp_path / STORE_NAME)] == [1, 2]  # flushed
+        finally:
+            release.set()
+    assert synced == ["ikbench-store-fsync", "MainThread"]  # close waited, then synced
+
+
+def test_a_failed_background_sync_is_raised_and_the_store_still_closes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from ikbench.bench.run import store as store_module
+
+    def failing_fsync(descriptor: int) -> None:
+        raise OSError(5, "Input/output error")
+
+    store = ResultStore(tmp_path, sync_interval_s=0.0)
+    monkeypatch.setattr(store_module.os, "fsync", failing_fsync)
+    store.append({"a": 1})
+    with pytest.raises(OSError, match="Input/output error"):
+        store.close()
+    assert store._file.closed
+    assert [row["a"] for row in read_rows(tmp_path / STORE_NAME)] == [1]
+
+
 def test_the_store_gives_back_nan_infinities_and_numpy_values_as_the_row_held_them(
     tmp_path: Path,
 ) -> None:
