@@ -8,8 +8,9 @@ import dataclasses
 import sys
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
-from ikbench.bench.cli.options import add_selection_arguments, selection_of
+from ikbench.bench.cli.options import add_plugin_argument, add_selection_arguments, selection_of
 from ikbench.bench.measure.overhead import (
     OverheadFigure,
     combined,
@@ -35,6 +36,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_selection_arguments(parser, "suite (repeatable)")
     parser.add_argument(
+        "--problems",
+        action="append",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="problem file (YAML/JSON, docs/problems.md) to measure on (repeatable); "
+        "without --suite only the files",
+    )
+    add_plugin_argument(parser)
+    parser.add_argument(
         "--workers", type=int, action="append", default=None, metavar="N",
         help="also measure N worker processes (repeatable; default: 2)",
     )  # fmt: skip
@@ -50,9 +61,10 @@ DEFAULT_COUNT = 20
 
 
 def _selection(args: argparse.Namespace) -> Selection:
-    """The arguments' selection; without ``--suite``, :data:`DEFAULT_SUITE` with
-    :data:`DEFAULT_COUNT` problems per robot (unless ``--count`` is given)."""
-    if args.suite:
+    """The arguments' selection; without ``--suite`` and ``--problems``,
+    :data:`DEFAULT_SUITE` with :data:`DEFAULT_COUNT` problems per robot (unless ``--count``
+    is given)."""
+    if args.suite or getattr(args, "problems", None):
         return selection_of(args)
     count = args.count or DEFAULT_COUNT
     return dataclasses.replace(selection_of(args), suites=[DEFAULT_SUITE], count=count)
@@ -136,8 +148,10 @@ def main(args: argparse.Namespace) -> int:
     that the elapsed times compare like with like. After each worker count, as many
     independent serial processes on a split of the same jobs (:func:`independent_figure`):
     what the machine itself gives that many processes, beside what the pool gets.
-    Without ``--suite``, a small slice (:data:`DEFAULT_SUITE`, :data:`DEFAULT_COUNT`
-    problems per robot). Progress on stderr unless ``--quiet``.
+    Without ``--suite`` and ``--problems``, a small slice (:data:`DEFAULT_SUITE`,
+    :data:`DEFAULT_COUNT` problems per robot). ``--plugin`` methods are measured as
+    ``ikbench run`` runs them (their worker processes load the same plugins). Progress on
+    stderr unless ``--quiet``.
     """
     if args.repeat < 1:
         raise IkBenchError(f"--repeat must be >= 1, got {args.repeat}")
@@ -164,7 +178,7 @@ def main(args: argparse.Namespace) -> int:
         serial = serial_figure(jobs, quiet=args.quiet, description=f"{label}, serial")
         keep(serial, f"{label}, serial")
         for count in counts:
-            executor = make_executor(workers=count)
+            executor = make_executor(workers=count, plugins=args.plugin or ())
             name = f"{executor.name} ({executor.workers} worker{'s' * (executor.workers > 1)})"
             described = f"{label}, {name}"
             figure = measure_overhead(jobs, executor, quiet=args.quiet, description=described)

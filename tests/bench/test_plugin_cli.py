@@ -78,3 +78,26 @@ def test_a_bad_plugin_stops_the_cli_with_a_message_naming_it(
     assert err.startswith("ikbench: error: plugin file") and str(path.resolve()) in err
     assert fragment in err
     assert not (tmp_path / "out" / "results.csv").exists()
+
+
+def test_overhead_measures_a_plugin_method_on_a_problem_file(
+    tmp_path: Path, plugin_file: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from ikbench.problems import build_suite, dump_problems
+
+    problems = dump_problems(build_suite("pose", 2, robots=["ur5"]), tmp_path / "mine.yaml")
+    args = ["overhead", "--problems", str(problems), "--plugin", str(plugin_file)]
+    args += ["--method", "plugin_fine", "--method", "plugin_raises", "--repeat", "1"]
+    assert main([*args, "--workers", "2", "--quiet"]) == 0
+    header, *lines = capsys.readouterr().out.splitlines()[:4]
+    solves = header.split().index("solves")
+    executors = [line.split()[0] for line in lines]
+    assert executors == ["serial", "processes", "independent"]
+    assert all(int(line.split()[solves]) == 2 * 2 for line in lines)  # only the file's
+
+
+def test_overhead_refuses_an_unknown_method_without_its_plugin(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["overhead", "--method", "plugin_fine", "--repeat", "1", "--quiet"]) == 2
+    assert "plugin_fine" in capsys.readouterr().err

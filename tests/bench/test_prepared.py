@@ -248,6 +248,8 @@ def test_overhead_without_a_suite_runs_a_small_slice() -> None:
     assert default.count == overhead_cli.DEFAULT_COUNT
     chosen = overhead_cli._selection(parser.parse_args(["overhead", "--suite", "paper"]))
     assert chosen.suite_names == ["paper"] and chosen.count is None
+    files = overhead_cli._selection(parser.parse_args(["overhead", "--problems", "mine.yaml"]))
+    assert files.suite_names == [] and [str(f) for f in files.files] == ["mine.yaml"]
 
 
 def test_arrays_cross_the_pipe_with_their_dtype_shape_and_values() -> None:
