@@ -82,6 +82,12 @@ def tolerance_checks(problem: Problem, evaluation: Evaluation) -> dict[str, bool
 
 
 def _tolerance_checks(layout: RowLayout, evaluation: Evaluation) -> dict[str, bool]:
+    ikbench, tracik = _tolerance_flags(layout, evaluation)
+    return {"meets_ikbench_tol": ikbench, "meets_tracik_tol": tracik}
+
+
+def _tolerance_flags(layout: RowLayout, evaluation: Evaluation) -> tuple[bool, bool]:
+    """(``meets_ikbench_tol``, ``meets_tracik_tol``) of :func:`tolerance_checks`."""
     mm = layout.mm
     position = evaluation.target_position_error.tolist()
     angle = evaluation.target_orientation_error_deg.tolist()
@@ -97,7 +103,7 @@ def _tolerance_checks(layout: RowLayout, evaluation: Evaluation) -> dict[str, bo
             and position_axis[i] * mm / 1000.0 <= TRACIK_AXIS_TOL
             and angle_axis[i] <= TRACIK_AXIS_TOL
         )
-    return {"meets_ikbench_tol": ikbench, "meets_tracik_tol": tracik}
+    return ikbench, tracik
 
 
 def _largest(values: list[float], indices: tuple[int, ...]) -> float:
@@ -302,7 +308,141 @@ def start_column(problem: Problem) -> np.ndarray:
 def build_row(
     job: Job, result: Result, evaluation: Evaluation, wall_time_s: float, status: str
 ) -> dict[str, Any]:
-    """The row of one solve. Lengths are converted to mm, angles to degrees."""
+    """The row of one solve. Lengths are converted to mm, angles to degrees.
+
+    The row is a copy of its structure's and method variant's :func:`row_template` (every
+    column in its place, the shared values in it) with the problem's and the solve's values
+    written in: the same dict, keys in the same order, as :func:`build_row_by_columns`
+    makes column by column (measured warm on 32 Panda ``pose`` rows of spring_zeta:
+    10.1-10.6 -> 8.0-8.3 us a row, five paired timings). A job that keeps traces, whose
+    columns depend on the solve, is built column by column.
+    """
+    if job.record_traces:
+        return build_row_by_columns(job, result, evaluation, wall_time_s, status)
+    problem = job.problem
+    layout = row_layout(problem)
+    shared = problem_columns(job, layout)
+    method = variant_columns(job.variant)
+    mm = layout.mm
+    iterations = int(result.iterations)
+    converged = bool(evaluation.converged)
+    row = row_template(layout, method, shared).copy()
+    row.update(shared.head)
+    row["status"] = status
+    row["method_status"] = str(result.status)
+    row["verified"] = converged
+    row["meets_ikbench_tol"], row["meets_tracik_tol"] = _tolerance_flags(layout, evaluation)
+    row["message"] = result.message
+    row["iterations"] = iterations
+    row["wall_time_s"] = wall_time_s
+    row["time_per_iter_s"] = wall_time_s / iterations if iterations > 0 else math.nan
+    row["time_to_success_s"] = wall_time_s if converged else math.nan
+    budget = job.attempts.budget_s
+    row["budget_ms"] = math.nan if budget is None else budget * 1e3
+    row["max_restarts"] = job.attempts.restarts
+    row["wall_time_spread_s"] = wall_time_s - wall_time_s  # max - min of the one run
+    row["limit_violation"] = evaluation.limit_violation
+    row["q_dist_rad"] = evaluation.q_distance
+    position_errors = evaluation.target_position_error.tolist()
+    orientation_errors = evaluation.target_orientation_error_deg.tolist()
+    level_energy = evaluation.level_energy.tolist()
+    for level, names in enumerate(layout.level_names):
+        targets = layout.level_targets[level]
+        energy = level_energy[level]
+        reference_column, source, reference = shared.references[level]
+        row[names[0]] = energy
+        row[names[1]] = _largest(position_errors, targets) * mm
+        row[names[2]] = _largest(orientation_errors, targets)
+        row[names[3]] = reference_column
+        row[names[4]] = math.nan if reference is None else energy - reference
+        row[names[5]] = source
+    has_orientation = layout.has_orientation
+    for i, names in enumerate(layout.target_names):
+        row[names[1]] = shared.target_mm[i]
+        row[names[3]] = position_errors[i] * mm
+        row[names[4]] = orientation_errors[i] if has_orientation[i] else math.nan
+    row["q0_rad"] = start_column(job.problem_for_start)
+    row["q_final_rad"] = vector("q_final_rad", result.q)
+    row[ENVIRONMENT] = dict(method.environment[ENVIRONMENT])  # each row its own copy
+    return row
+
+
+_TEMPLATES: dict[tuple[int, int], tuple[RowLayout, VariantColumns, dict[str, Any]]] = {}
+TEMPLATES_KEPT = 1024  # row templates kept per process (all forgotten beyond)
+_LAST_TEMPLATE: list[Any] = [None, None, None]  # the layout, method columns and template last
+
+
+def row_template(
+    layout: RowLayout, method: VariantColumns, shared: ProblemColumns
+) -> dict[str, Any]:
+    """The columns of the rows of ``layout``'s structure and ``method``'s variant, in the
+    order :func:`build_row_by_columns` gives them, holding what those rows share (robot,
+    method identity, target frames and levels, environment id, the constant columns of a
+    single start) and None where each row writes its own value (``shared``: a problem of
+    the structure, for the names of its columns). Kept per layout and method columns
+    object; read-only by convention (:func:`build_row` copies it)."""
+    if _LAST_TEMPLATE[0] is layout and _LAST_TEMPLATE[1] is method:
+        return _LAST_TEMPLATE[2]
+    key = (id(layout), id(method))
+    kept = _TEMPLATES.get(key)
+    if kept is None or kept[0] is not layout or kept[1] is not method:
+        if len(_TEMPLATES) >= TEMPLATES_KEPT:
+            _TEMPLATES.clear()
+        kept = _TEMPLATES[key] = (layout, method, _template_of(layout, method, shared))
+    _LAST_TEMPLATE[:] = kept
+    return kept[2]
+
+
+def _template_of(
+    layout: RowLayout, method: VariantColumns, shared: ProblemColumns
+) -> dict[str, Any]:
+    row: dict[str, Any] = dict.fromkeys(shared.head)
+    row.update(layout.robot_columns)
+    row.update(method.identity)
+    row.update(dict.fromkeys(_SOLVE_COLUMNS))
+    row.update(prepare_time_s=math.nan, restarts=0, timing_runs=1, negative_gap=False)
+    for names in layout.level_names:
+        row.update(dict.fromkeys(names))
+    for i, names in enumerate(layout.target_names):
+        row[names[0]] = layout.target_frames[i]
+        row[names[1]] = None
+        row[names[2]] = layout.target_levels[i]
+        row[names[3]] = row[names[4]] = None
+    row["q0_rad"] = row["q_final_rad"] = None
+    row.update(method.environment)
+    return row
+
+
+# the columns of a single start's row between the method's identity and the levels' (the
+# order of build_row_by_columns)
+_SOLVE_COLUMNS = (
+    "status",
+    "method_status",
+    "verified",
+    "meets_ikbench_tol",
+    "meets_tracik_tol",
+    "message",
+    "iterations",
+    "wall_time_s",
+    "time_per_iter_s",
+    "prepare_time_s",
+    "restarts",
+    "time_to_success_s",
+    "budget_ms",
+    "max_restarts",
+    "timing_runs",
+    "wall_time_spread_s",
+    "limit_violation",
+    "q_dist_rad",
+    "negative_gap",
+)
+
+
+def build_row_by_columns(
+    job: Job, result: Result, evaluation: Evaluation, wall_time_s: float, status: str
+) -> dict[str, Any]:
+    """:func:`build_row`, column by column (the rows that keep traces; the reference the
+    template's rows are tested against)."""
     problem = job.problem
     layout = row_layout(problem)
     shared = problem_columns(job, layout)

@@ -479,3 +479,47 @@ def test_a_slow_declared_import_does_not_count_against_the_time_limit(
     solves = run_jobs(jobs, quiet=True, executor=ProcessExecutor(1, time_limit_s=1.0))
     assert [s.row["status"] for s in solves] == [Status.MAX_ITER] * 3
     monkeypatch.delitem(sys.modules, "declared_slow_module")
+
+
+def _same_values(row: dict, other: dict) -> list[str]:
+    """The columns whose values differ (type, and bit for bit for floats and arrays)."""
+    differ = [] if list(row) == list(other) else ["(the columns or their order)"]
+    for name in row.keys() & other.keys():
+        a, b = row[name], other[name]
+        if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+            alike = type(a) is type(b) and a.dtype == b.dtype and a.shape == b.shape
+            same = alike and a.tobytes() == b.tobytes() and a.flags.writeable == b.flags.writeable
+        elif isinstance(a, float) and a != a:
+            same = isinstance(b, float) and b != b
+        else:
+            same = type(a) is type(b) and a == b
+        if not same:
+            differ.append(name)
+    return differ
+
+
+@pytest.mark.parametrize("suite", ["multilevel", "conflict", "unreachable", "pose"])
+def test_a_row_from_its_template_is_the_row_built_column_by_column(suite: str) -> None:
+    from ikbench.bench.run.rows import build_row, build_row_by_columns
+    from ikbench.bench.run.solve import solve_job, unfinished
+
+    variants = [parse_method_spec(m) for m in ("spring_zeta", "dls_nullspace:gain=0.5")]
+    budget = Attempts(budget_s=0.002, restarts=1)
+    jobs = [
+        Job(problem, variant, suite, attempts=attempts)
+        for problem in build_suite(suite, 2)
+        for variant in variants
+        for attempts in (Attempts(), budget)
+    ]
+    solves = [solve_job(job) for job in jobs]
+    solves += [unfinished(job, Status.ERROR, "deliberate", 0.0) for job in jobs[::4]]
+    assert {"error"} < {s.row["status"] for s in solves}  # solved rows too
+    for solve in solves:
+        result = solve.result
+        assert result.evaluation is not None
+        made = [
+            build(solve.job, result, result.evaluation, result.wall_time_s, solve.row["status"])
+            for build in (build_row, build_row_by_columns)
+        ]
+        assert _same_values(*made) == [], (solve.job.problem.id, solve.job.variant.label)
+        assert made[0]["environment"] is not made[1]["environment"]
