@@ -25,7 +25,9 @@ class Target:
         rotation: Desired rotation ``R_d`` (3x3, orthonormal, det +1), or ``None`` for a
             position-only target (then ``km`` must be 0 and only 3 error rows exist).
         kf: Tension spring constant K_f, energy per squared length unit.
-        km: Torsion spring constant K_m, energy per squared radian.
+        km: Torsion spring constant K_m, energy per squared radian: required for a target
+            with a rotation (0.0 only on purpose: nothing then pulls the orientation that
+            the default stopping rule checks); 0.0 for a position-only target, its default.
         level: Priority level, 0 = highest. Levels must be contiguous from 0 in a problem.
         name: Optional label used in reports.
 
@@ -37,7 +39,7 @@ class Target:
     position: np.ndarray
     rotation: np.ndarray | None = None
     kf: float = 1.0
-    km: float = 0.0
+    km: float | None = None
     level: int = 0
     name: str = ""
 
@@ -72,8 +74,16 @@ class Target:
                     f"{deviation:.2e}, det = {np.linalg.det(rotation):.3f}",
                 )
             object.__setattr__(self, "rotation", rotation)
+        if self.km is None and self.rotation is None:
+            object.__setattr__(self, "km", 0.0)
         for name in ("kf", "km"):
             value = getattr(self, name)
+            if value is None:
+                raise ProblemDefinitionError(
+                    f"{where}.km",
+                    "required for a target with a rotation (the torsion spring K_m, energy "
+                    "per squared rad; give km=0.0 for none on purpose)",
+                )
             if not (isinstance(value, int | float | np.floating) and np.isfinite(value)):
                 raise ProblemDefinitionError(
                     f"{where}.{name}", f"must be a finite number, got {value!r}"

@@ -73,6 +73,14 @@ def test_position_only_target_cannot_have_a_torsion_spring() -> None:
         Target("ee", [0.0, 0.0, 1.0], None, km=1.0)
 
 
+def test_a_target_with_a_rotation_needs_its_torsion_spring_given() -> None:
+    with pytest.raises(ProblemDefinitionError, match="km: required for a target with a") as info:
+        Target("ee", [0.0, 0.0, 1.0], np.eye(3), kf=2.0)
+    assert info.value.field == "target.km"
+    assert Target("ee", [0.0, 0.0, 1.0], np.eye(3), km=0.0).km == 0.0  # none, on purpose
+    assert Target("ee", [0.0, 0.0, 1.0]).km == 0.0  # position-only: none by default
+
+
 @pytest.mark.parametrize("size", [8, 10])
 def test_q0_of_the_wrong_size(good: Problem, size: int) -> None:
     with pytest.raises(ProblemDefinitionError, match=rf"q0: must have 9 entries.*\({size},\)"):
