@@ -66,7 +66,7 @@ def _selection(args: argparse.Namespace) -> Selection:
     is given)."""
     if args.suite or getattr(args, "problems", None):
         return selection_of(args)
-    count = args.count or DEFAULT_COUNT
+    count = DEFAULT_COUNT if args.count is None else args.count  # 0 is refused, not replaced
     return dataclasses.replace(selection_of(args), suites=[DEFAULT_SUITE], count=count)
 
 

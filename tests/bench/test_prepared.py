@@ -252,6 +252,16 @@ def test_overhead_without_a_suite_runs_a_small_slice() -> None:
     assert files.suite_names == [] and [str(f) for f in files.files] == ["mine.yaml"]
 
 
+@pytest.mark.parametrize("count", ["0", "-3"])
+def test_overhead_refuses_a_count_below_one_without_a_suite(
+    count: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from ikbench.bench.cli import main
+
+    assert main(["overhead", "--count", count, "--repeat", "1", "--quiet"]) == 2
+    assert f"--count must be a positive number of problems, got {count}" in capsys.readouterr().err
+
+
 def test_arrays_cross_the_pipe_with_their_dtype_shape_and_values() -> None:
     import pickle
 
