@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,15 +65,9 @@ class Target:
                 raise ProblemDefinitionError(
                     f"{where}.rotation", f"must be 3x3, got shape {rotation.shape}"
                 )
-            if not np.all(np.isfinite(rotation)):
-                raise ProblemDefinitionError(f"{where}.rotation", "must be finite")
-            deviation = float(np.max(np.abs(rotation @ rotation.T - np.eye(3))))
-            if deviation > ORTHONORMAL_TOL or np.linalg.det(rotation) < 0:
-                raise ProblemDefinitionError(
-                    f"{where}.rotation",
-                    f"must be a rotation matrix (orthonormal, det +1); |R R^T - I| = "
-                    f"{deviation:.2e}, det = {np.linalg.det(rotation):.3f}",
-                )
+            fault = rotation_fault(rotation)
+            if fault:
+                raise ProblemDefinitionError(f"{where}.rotation", fault)
             object.__setattr__(self, "rotation", rotation)
         if self.km is None and self.rotation is None:
             object.__setattr__(self, "km", 0.0)
@@ -112,6 +107,37 @@ class Target:
     def n_rows(self) -> int:
         """Number of rows of this target's error vector and Jacobian."""
         return 6 if self.rotation is not None else 3
+
+
+def all_finite(values: list[float]) -> bool:
+    """Whether every one of ``values`` is finite: their sum is (a NaN or an infinity makes it
+    NaN or infinite), or, when the sum overflows, each is."""
+    return math.isfinite(sum(values)) or all(map(math.isfinite, values))
+
+
+def rotation_fault(rotation: np.ndarray) -> str:
+    """What is wrong with ``rotation`` (a 3 x 3 float array) as a rotation matrix: not finite,
+    or not orthonormal within :data:`ORTHONORMAL_TOL` (largest entry of ``|R R^T - I|``), or
+    det < 0; empty if nothing (in Python floats: a few microseconds, for a solver's query)."""
+    values = rotation.ravel().tolist()
+    if not all_finite(values):
+        return "must be finite"
+    a, b, c, d, e, f, g, h, i = values
+    deviation = max(
+        abs(a * a + b * b + c * c - 1.0),
+        abs(d * d + e * e + f * f - 1.0),
+        abs(g * g + h * h + i * i - 1.0),
+        abs(a * d + b * e + c * f),
+        abs(a * g + b * h + c * i),
+        abs(d * g + e * h + f * i),
+    )
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if deviation > ORTHONORMAL_TOL or det < 0:
+        return (
+            f"must be a rotation matrix (orthonormal, det +1); |R R^T - I| = {deviation:.2e}, "
+            f"det = {det:.3f}"
+        )
+    return ""
 
 
 def _frozen_array(value: object) -> np.ndarray:

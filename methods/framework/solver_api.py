@@ -28,6 +28,7 @@ from ikbench.methods.framework.prepared import prepare_solver
 from ikbench.methods.framework.registry import get_method_class, parse_method_spec
 from ikbench.problems import Problem, Result, Robot, StoppingRule, Target, get_robot, spring_rules
 from ikbench.problems.exceptions import IkBenchError, ProblemDefinitionError
+from ikbench.problems.target import all_finite, rotation_fault
 
 # A target of a query: a position (3,), or (position, rotation 3 x 3 or None).
 TargetPose = Any
@@ -56,6 +57,7 @@ class Solver:
         self._kf = [t.kf for t in problem.targets]
         self._km = [t.km for t in problem.targets]
         self._nq = problem.robot.nq
+        self._vector_space = problem.robot.is_vector_space
 
     @property
     def split(self) -> str:
@@ -69,7 +71,7 @@ class Solver:
             targets: Per frame a position (3,), length unit, or a pair (position, rotation);
                 a frame prepared with orientation needs its rotation (3 x 3, orthonormal).
             q0: Initial configuration, shape (robot.nq,), rad.
-            max_iter: Cap on updates; default: the prepared one.
+            max_iter: Cap on updates (an int >= 0); default: the prepared one.
 
         Raises:
             ProblemDefinitionError: a field has the wrong size or shape (named in the text).
@@ -78,7 +80,13 @@ class Solver:
         q = np.asarray(q0, dtype=float)
         if q.shape != (self._nq,):
             raise ProblemDefinitionError("q0", f"must have {self._nq} entries, got shape {q.shape}")
-        cap = self.problem.max_iter if max_iter is None else max_iter
+        if not all_finite(q.tolist()):
+            raise ProblemDefinitionError("q0", f"must be finite, got {q}")
+        if not self._vector_space and not self.problem.robot.is_configuration(q):
+            raise ProblemDefinitionError(
+                "q0", "must be a configuration (each (cos, sin) pair and quaternion of unit norm)"
+            )
+        cap = self.problem.max_iter if max_iter is None else _checked_cap(max_iter)
         if isinstance(self.prepared, CompiledSolver):
             return self.prepared.solve_targets(
                 positions, rotations, self._kf, self._km, q, cap, self.problem.damping
@@ -118,6 +126,10 @@ class Solver:
                 raise ProblemDefinitionError(
                     f"targets[{i}] position", f"must have 3 components, got {position.shape}"
                 )
+            if not all_finite(position.tolist()):
+                raise ProblemDefinitionError(
+                    f"targets[{i}] position", f"must be finite, got {position}"
+                )
             if oriented:
                 if rotation is None:
                     raise ProblemDefinitionError(f"targets[{i}] rotation", "is required")
@@ -126,6 +138,9 @@ class Solver:
                     raise ProblemDefinitionError(
                         f"targets[{i}] rotation", f"must be 3x3, got shape {rotation.shape}"
                     )
+                fault = rotation_fault(rotation)
+                if fault:
+                    raise ProblemDefinitionError(f"targets[{i}] rotation", fault)
             positions.append(position)
             rotations.append(rotation if oriented else None)
         return positions, rotations
@@ -137,6 +152,17 @@ class Solver:
             for t, p, r in zip(self.problem.targets, positions, rotations, strict=True)
         )
         return dataclasses.replace(self.problem, targets=targets, q0=q0, max_iter=cap)
+
+
+def _checked_cap(max_iter: Any) -> int:
+    """``max_iter`` if it is an int >= 0 (a negative cap would never stop the compiled loop).
+
+    Raises:
+        ProblemDefinitionError: it is not.
+    """
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 0:
+        raise ProblemDefinitionError("max_iter", f"must be an int >= 0, got {max_iter!r}")
+    return int(max_iter)
 
 
 def prepare(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import ikbench
@@ -52,12 +53,36 @@ def test_a_per_solve_method_is_prepared_through_the_same_api(pose_problems) -> N
         (lambda s, p: s.solve([(np.zeros(2), np.eye(3))], p.q0), r"targets\[0\] position"),
         (lambda s, p: s.solve([np.zeros(3)], p.q0), r"targets\[0\] rotation"),
         (lambda s, p: s.solve([(np.zeros(3), np.eye(2))], p.q0), r"targets\[0\] rotation"),
+        (
+            lambda s, p: s.solve([(np.array([np.nan, 0, 0]), np.eye(3))], p.q0),
+            "position: must be fin",
+        ),
+        (lambda s, p: s.solve([(np.zeros(3), np.ones((3, 3)))], p.q0), "rotation: must be a rot"),
+        (lambda s, p: s.solve([(np.zeros(3), -np.eye(3))], p.q0), r"rotation: .*det = -1"),
+        (
+            lambda s, p: s.solve([(np.zeros(3), np.full((3, 3), np.inf))], p.q0),
+            "rotation: must be f",
+        ),
+        (lambda s, p: s.solve([(np.zeros(3), np.eye(3))], p.q0 + np.inf), "q0: must be finite"),
+        (lambda s, p: s.solve([(np.zeros(3), np.eye(3))], p.q0, max_iter=-1), "max_iter: must be"),
+        (lambda s, p: s.solve([(np.zeros(3), np.eye(3))], p.q0, max_iter=2.5), "max_iter: must be"),
     ],
 )
-def test_bad_queries_name_the_field(call, field: str, pose_problems) -> None:
-    solver = _prepared("spring_zeta", pose_problems[0])
+@pytest.mark.parametrize("spec", ["spring_zeta", "mink"])  # compiled, and through a Problem
+def test_bad_queries_name_the_field(call, field: str, spec: str, pose_problems) -> None:
+    solver = _prepared(spec, pose_problems[0])
     with pytest.raises(ProblemDefinitionError, match=field):
         call(solver, pose_problems[0])
+
+
+def test_a_q0_off_the_manifold_is_refused_before_the_compiled_loop() -> None:
+    robot = ikbench.problems.get_robot("g1-floating")
+    solver = ikbench.prepare("spring_zeta", robot, frames=[robot.frames[0]], position_only=[True])
+    q0 = pin.neutral(robot.model)
+    assert solver.solve([np.zeros(3)], q0, max_iter=2).iterations <= 2  # a configuration
+    q0[3:7] = [0.0, 0.0, 0.0, 2.0]  # the floating base's quaternion, not of unit norm
+    with pytest.raises(ProblemDefinitionError, match="q0: must be a configuration"):
+        solver.solve([np.zeros(3)], q0)
 
 
 def test_bad_preparations_name_what_is_wrong() -> None:
