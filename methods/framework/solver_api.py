@@ -34,6 +34,7 @@ from ikbench.problems.target import all_finite, rotation_fault
 TargetPose = Any
 # A query of :meth:`Solver.solve_many`: (targets, q0).
 Query = tuple[Sequence[TargetPose], Any]
+_Query = tuple[list, list, np.ndarray, int]  # checked: positions, rotations, q0, cap
 
 
 class MethodNotApplicableError(IkBenchError, ValueError):
@@ -74,10 +75,16 @@ class Solver:
             max_iter: Cap on updates (an int >= 0); default: the prepared one.
 
         Raises:
-            ProblemDefinitionError: a field has the wrong size or shape (named in the text).
+            ProblemDefinitionError: a field is wrong (named in the text): a wrong number of
+                poses, a shape, a value that is not finite, a rotation that is not a rotation
+                matrix, a q0 off the manifold, a cap that is not an int >= 0.
         """
+        return self._answer(self._checked(targets, q0, max_iter))
+
+    def _checked(self, targets: Sequence[TargetPose], q0: Any, max_iter: int | None) -> _Query:
+        """The query as the prepared solver takes it, every field checked."""
         positions, rotations = self._poses(targets)
-        q = np.asarray(q0, dtype=float)
+        q = _numeric(q0, "q0")
         if q.shape != (self._nq,):
             raise ProblemDefinitionError("q0", f"must have {self._nq} entries, got shape {q.shape}")
         if not all_finite(q.tolist()):
@@ -87,6 +94,11 @@ class Solver:
                 "q0", "must be a configuration (each (cos, sin) pair and quaternion of unit norm)"
             )
         cap = self.problem.max_iter if max_iter is None else _checked_cap(max_iter)
+        return positions, rotations, q, cap
+
+    def _answer(self, query: _Query) -> Result:
+        """The prepared solver's answer to a checked query."""
+        positions, rotations, q, cap = query
         if isinstance(self.prepared, CompiledSolver):
             return self.prepared.solve_targets(
                 positions, rotations, self._kf, self._km, q, cap, self.problem.damping
@@ -100,8 +112,28 @@ class Solver:
     def solve_many(self, queries: Sequence[Query], workers: int = 1) -> list[Result]:
         """The results of many queries ``(targets, q0)`` (as :meth:`solve` takes them), in
         order, bit-identical to calling :meth:`solve` on each: on ``workers`` processes forked
-        for this call (1: the loop here). To answer batch after batch without forking each
-        time, keep a :meth:`pool` open."""
+        for this call (1: the loop here). Every query is checked before any is solved, so a
+        bad one costs no answer. To answer batch after batch without forking each time, keep
+        a :meth:`pool` open.
+
+        Raises:
+            ProblemDefinitionError: a query is wrong, named ``queries[k] <field>``.
+        """
+        checked = []
+        for k, query in enumerate(queries):
+            try:
+                targets, q0 = query
+            except (TypeError, ValueError):
+                raise ProblemDefinitionError(
+                    f"queries[{k}]", f"must be a pair (targets, q0), got {query!r:.80}"
+                ) from None
+            try:
+                checked.append(self._checked(targets, q0, None))
+            except ProblemDefinitionError as exc:
+                message = str(exc).removeprefix(f"{exc.field}: ")
+                raise ProblemDefinitionError(f"queries[{k}] {exc.field}", message) from None
+        if workers <= 1 or len(queries) < 2:
+            return [self._answer(query) for query in checked]
         return solve_many(self._solve_query, queries, workers)
 
     def pool(self, workers: int = 2) -> BatchPool:
@@ -114,6 +146,10 @@ class Solver:
         return self.solve(targets, q0)
 
     def _poses(self, targets: Sequence[TargetPose]) -> tuple[list, list]:
+        if isinstance(targets, str | bytes) or not hasattr(targets, "__len__"):
+            raise ProblemDefinitionError(
+                "targets", f"must be a list of poses (one per frame), got {type(targets).__name__}"
+            )
         if len(targets) != len(self._oriented):
             raise ProblemDefinitionError(
                 "targets", f"needs {len(self._oriented)} poses (one per frame), got {len(targets)}"
@@ -121,7 +157,7 @@ class Solver:
         positions, rotations = [], []
         for i, (pose, oriented) in enumerate(zip(targets, self._oriented, strict=True)):
             position, rotation = pose if isinstance(pose, tuple) else (pose, None)
-            position = np.asarray(position, dtype=float)
+            position = _numeric(position, f"targets[{i}] position")
             if position.shape != (3,):
                 raise ProblemDefinitionError(
                     f"targets[{i}] position", f"must have 3 components, got {position.shape}"
@@ -133,7 +169,7 @@ class Solver:
             if oriented:
                 if rotation is None:
                     raise ProblemDefinitionError(f"targets[{i}] rotation", "is required")
-                rotation = np.asarray(rotation, dtype=float)
+                rotation = _numeric(rotation, f"targets[{i}] rotation")
                 if rotation.shape != (3, 3):
                     raise ProblemDefinitionError(
                         f"targets[{i}] rotation", f"must be 3x3, got shape {rotation.shape}"
@@ -152,6 +188,18 @@ class Solver:
             for t, p, r in zip(self.problem.targets, positions, rotations, strict=True)
         )
         return dataclasses.replace(self.problem, targets=targets, q0=q0, max_iter=cap)
+
+
+def _numeric(values: Any, field: str) -> np.ndarray:
+    """``values`` as a float array.
+
+    Raises:
+        ProblemDefinitionError: they are not numbers, naming ``field``.
+    """
+    try:
+        return np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ProblemDefinitionError(field, f"must be numeric: {exc}") from None
 
 
 def _checked_cap(max_iter: Any) -> int:
@@ -195,12 +243,19 @@ def prepare(
     pose, 0 for a position-only target), as the generated problem families use.
 
     Raises:
-        ProblemDefinitionError: a field is wrong (an unknown frame, lengths that differ).
+        ProblemDefinitionError: a field is wrong (a robot that is not one, frames given as
+            one string, an unknown frame, lengths that differ).
         MethodNotApplicableError: the method cannot take these targets on this robot (as
             the harness's ``not_applicable``: e.g. a single-frame solver given two frames).
         KeyError or ValueError: an unknown method or robot, or a bad parameter.
     """
     robot = get_robot(robot) if isinstance(robot, str) else robot
+    if not isinstance(robot, Robot):
+        raise ProblemDefinitionError(
+            "robot", f"must be a Robot or a catalogue robot's name, got {type(robot).__name__}"
+        )
+    if isinstance(frames, str):
+        raise ProblemDefinitionError("frames", f"must be a list of frame names, got {frames!r}")
     frames = list(frames)
     levels = [0] * len(frames) if levels is None else list(levels)
     position_only = [False] * len(frames) if position_only is None else list(position_only)

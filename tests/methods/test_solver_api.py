@@ -66,6 +66,9 @@ def test_a_per_solve_method_is_prepared_through_the_same_api(pose_problems) -> N
         (lambda s, p: s.solve([(np.zeros(3), np.eye(3))], p.q0 + np.inf), "q0: must be finite"),
         (lambda s, p: s.solve([(np.zeros(3), np.eye(3))], p.q0, max_iter=-1), "max_iter: must be"),
         (lambda s, p: s.solve([(np.zeros(3), np.eye(3))], p.q0, max_iter=2.5), "max_iter: must be"),
+        (lambda s, p: s.solve(None, p.q0), "targets: must be a list of poses"),
+        (lambda s, p: s.solve([(np.zeros(3), np.eye(3))], "abc"), "q0: must be numeric"),
+        (lambda s, p: s.solve([(["x", 0, 0], np.eye(3))], p.q0), r"\] position: must be numeric"),
     ],
 )
 @pytest.mark.parametrize("spec", ["spring_zeta", "mink"])  # compiled, and through a Problem
@@ -119,3 +122,35 @@ def test_traces_asked_for_when_prepared_are_kept(pose_problems) -> None:
     solver = ikbench.prepare("spring_zeta", "panda", frames=[target.frame], traces=True)
     result = solver.solve([(target.position, target.rotation)], problem.q0)
     assert result.level_energy_trace.shape == (result.iterations + 1, 1)
+
+
+def test_a_batch_is_checked_before_any_query_is_solved(pose_problems, monkeypatch) -> None:
+    solver = _prepared("spring_zeta", pose_problems[0])
+    good = [([(p.targets[0].position, p.targets[0].rotation)], p.q0) for p in pose_problems]
+    answered = []
+    answer = solver._answer
+    monkeypatch.setattr(solver, "_answer", lambda query: answered.append(1) or answer(query))
+    bad = [*good[:3], ([(np.zeros(3), np.ones((3, 3)))], pose_problems[0].q0), *good[3:]]
+    with pytest.raises(ProblemDefinitionError, match=r"queries\[3\] targets\[0\] rotation"):
+        solver.solve_many(bad)
+    with pytest.raises(ProblemDefinitionError, match=r"queries\[1\]: must be a pair"):
+        solver.solve_many([good[0], 5])
+    with pytest.raises(ProblemDefinitionError, match=r"queries\[0\] q0: must be numeric"):
+        solver.solve_many([(good[0][0], "abc")])
+    assert answered == []  # nothing was solved, so no answer was thrown away
+    assert [r.q.tolist() for r in solver.solve_many(good)] == [
+        solver.solve(*query).q.tolist() for query in good
+    ]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"robot": 5}, "robot: must be a Robot"),
+        ({"frames": "panda_hand_tcp"}, "frames: must be a list of frame names"),
+    ],
+)
+def test_a_robot_or_frames_of_the_wrong_kind_are_named(kwargs, field: str) -> None:
+    arguments = {"method": "spring_zeta", "robot": "panda", "frames": ["panda_hand_tcp"]}
+    with pytest.raises(ProblemDefinitionError, match=field):
+        ikbench.prepare(**{**arguments, **kwargs})
