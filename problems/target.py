@@ -40,7 +40,7 @@ class Target:
     position: np.ndarray
     rotation: np.ndarray | None = None
     kf: float = 1.0
-    km: float | None = None
+    km: float = math.nan  # not given: 0.0 for a position-only target, refused with a rotation
     level: int = 0
     name: str = ""
 
@@ -69,16 +69,16 @@ class Target:
             if fault:
                 raise ProblemDefinitionError(f"{where}.rotation", fault)
             object.__setattr__(self, "rotation", rotation)
-        if self.km is None and self.rotation is None:
-            object.__setattr__(self, "km", 0.0)
         for name in ("kf", "km"):
             value = getattr(self, name)
-            if value is None:
-                raise ProblemDefinitionError(
-                    f"{where}.km",
-                    "required for a target with a rotation (the torsion spring K_m, energy "
-                    "per squared rad; give km=0.0 for none on purpose)",
-                )
+            if name == "km" and isinstance(value, float) and math.isnan(value):  # not given
+                if self.rotation is not None:
+                    raise ProblemDefinitionError(
+                        f"{where}.km",
+                        "required for a target with a rotation (the torsion spring K_m, "
+                        "energy per squared rad, a finite number >= 0; km=0.0 for none)",
+                    )
+                value = 0.0
             if not (isinstance(value, int | float | np.floating) and np.isfinite(value)):
                 raise ProblemDefinitionError(
                     f"{where}.{name}", f"must be a finite number, got {value!r}"
