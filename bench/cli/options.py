@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from ikbench.bench.run.plan import Selection
 from ikbench.methods import load_plugins
@@ -21,6 +22,20 @@ def add_plugin_argument(parser: argparse.ArgumentParser) -> None:
             "load methods from a plugin module: an importable name or a path to a .py file "
             f"(repeatable; also {ENV_VAR}, and entry points in the group {ENTRY_POINT_GROUP})"
         ),
+    )
+
+
+def add_problems_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    """The repeatable ``--problems FILE`` option: problem files ``what`` (e.g. "to run")
+    (without ``--suite``, only the files)."""
+    parser.add_argument(
+        "--problems",
+        action="append",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help=f"problem file (YAML/JSON, docs/problems.md) {what} (repeatable); "
+        "without --suite only the files",
     )
 
 

@@ -8,9 +8,13 @@ import dataclasses
 import sys
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
 
-from ikbench.bench.cli.options import add_plugin_argument, add_selection_arguments, selection_of
+from ikbench.bench.cli.options import (
+    add_plugin_argument,
+    add_problems_argument,
+    add_selection_arguments,
+    selection_of,
+)
 from ikbench.bench.measure.overhead import (
     OverheadFigure,
     combined,
@@ -35,15 +39,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "overhead", help="harness time per solve vs the methods' own, serial and with workers"
     )
     add_selection_arguments(parser, "suite (repeatable)")
-    parser.add_argument(
-        "--problems",
-        action="append",
-        type=Path,
-        default=None,
-        metavar="FILE",
-        help="problem file (YAML/JSON, docs/problems.md) to measure on (repeatable); "
-        "without --suite only the files",
-    )
+    add_problems_argument(parser, "to measure on")
     add_plugin_argument(parser)
     parser.add_argument(
         "--workers", type=int, action="append", default=None, metavar="N",

@@ -20,7 +20,12 @@ from pathlib import Path
 
 import pandas as pd
 
-from ikbench.bench.cli.options import add_plugin_argument, add_selection_arguments, selection_of
+from ikbench.bench.cli.options import (
+    add_plugin_argument,
+    add_problems_argument,
+    add_selection_arguments,
+    selection_of,
+)
 from ikbench.bench.cli.run_record import (
     UNSET_DEFAULTS,
     Settled,
@@ -119,15 +124,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--no-report", action="store_true", help="do not write summary.csv and report.html"
     )
-    parser.add_argument(
-        "--problems",
-        action="append",
-        type=Path,
-        default=None,
-        metavar="FILE",
-        help="problem file (YAML/JSON, docs/problems.md) to run (repeatable); "
-        "without --suite only the files run",
-    )
+    add_problems_argument(parser, "to run")
     parser.add_argument(
         "--no-reference",
         action="store_true",

@@ -323,7 +323,6 @@ def build_row(
     layout = row_layout(problem)
     shared = problem_columns(job, layout)
     method = variant_columns(job.variant)
-    mm = layout.mm
     iterations = int(result.iterations)
     converged = bool(evaluation.converged)
     row = row_template(layout, method, shared).copy()
@@ -343,6 +342,20 @@ def build_row(
     row["wall_time_spread_s"] = wall_time_s - wall_time_s  # max - min of the one run
     row["limit_violation"] = evaluation.limit_violation
     row["q_dist_rad"] = evaluation.q_distance
+    _write_levels_and_targets(row, layout, shared, evaluation)
+    row["q0_rad"] = start_column(job.problem_for_start)
+    row["q_final_rad"] = vector("q_final_rad", result.q)
+    row[ENVIRONMENT] = dict(method.environment[ENVIRONMENT])  # each row its own copy
+    return row
+
+
+def _write_levels_and_targets(
+    row: dict[str, Any], layout: RowLayout, shared: ProblemColumns, evaluation: Evaluation
+) -> None:
+    """Write each level's columns (energy, its largest errors, reference energy, gap and
+    the reference's source), then each target's (frame, desired position, level, errors),
+    in that order; lengths in mm, angles in degrees."""
+    mm = layout.mm
     position_errors = evaluation.target_position_error.tolist()
     orientation_errors = evaluation.target_orientation_error_deg.tolist()
     level_energy = evaluation.level_energy.tolist()
@@ -358,13 +371,11 @@ def build_row(
         row[names[5]] = source
     has_orientation = layout.has_orientation
     for i, names in enumerate(layout.target_names):
+        row[names[0]] = layout.target_frames[i]
         row[names[1]] = shared.target_mm[i]
+        row[names[2]] = layout.target_levels[i]
         row[names[3]] = position_errors[i] * mm
         row[names[4]] = orientation_errors[i] if has_orientation[i] else math.nan
-    row["q0_rad"] = start_column(job.problem_for_start)
-    row["q_final_rad"] = vector("q_final_rad", result.q)
-    row[ENVIRONMENT] = dict(method.environment[ENVIRONMENT])  # each row its own copy
-    return row
 
 
 _TEMPLATES: dict[tuple[int, int], tuple[RowLayout, VariantColumns, dict[str, Any]]] = {}
@@ -446,7 +457,6 @@ def build_row_by_columns(
     problem = job.problem
     layout = row_layout(problem)
     shared = problem_columns(job, layout)
-    mm = layout.mm
     iterations = int(result.iterations)
     method = variant_columns(job.variant)
     converged = bool(evaluation.converged)
@@ -467,25 +477,7 @@ def build_row_by_columns(
         "q_dist_rad": evaluation.q_distance,
         "negative_gap": False,  # set by the reference pass (bench/run/reference_pass.py)
     }
-    position_errors = evaluation.target_position_error.tolist()
-    orientation_errors = evaluation.target_orientation_error_deg.tolist()
-    level_energy = evaluation.level_energy.tolist()
-    for level, names in enumerate(layout.level_names):
-        targets = layout.level_targets[level]
-        energy = level_energy[level]
-        reference_column, source, reference = shared.references[level]
-        row[names[0]] = energy
-        row[names[1]] = _largest(position_errors, targets) * mm
-        row[names[2]] = _largest(orientation_errors, targets)
-        row[names[3]] = reference_column
-        row[names[4]] = math.nan if reference is None else energy - reference
-        row[names[5]] = source
-    for i, names in enumerate(layout.target_names):
-        row[names[0]] = layout.target_frames[i]
-        row[names[1]] = shared.target_mm[i]
-        row[names[2]] = layout.target_levels[i]
-        row[names[3]] = position_errors[i] * mm
-        row[names[4]] = orientation_errors[i] if layout.has_orientation[i] else math.nan
+    _write_levels_and_targets(row, layout, shared, evaluation)
     row["q0_rad"] = start_column(job.problem_for_start)
     row["q_final_rad"] = vector("q_final_rad", result.q)
     if job.record_traces:
