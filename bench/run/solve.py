@@ -159,12 +159,41 @@ def _validated(job: Job, result: Any) -> tuple[Result | str, bool]:
     if not isinstance(result.iterations, int | np.integer) or result.iterations < 0:
         message = f"{describe_method(job)} returned iterations={result.iterations!r}, "
         return message + "not an int >= 0", False
+    if result.status.__class__ is not Status:  # a plugin's text, or anything else
+        status = _STATUSES.get(result.status) if isinstance(result.status, str) else None
+        if status is None:
+            known = ", ".join(_STATUSES)
+            message = f"{describe_method(job)} returned status={result.status!r}, not one of "
+            return message + known, False
+        result.status = status
+    trace = result.level_energy_trace
+    if trace.__class__ is not np.ndarray or trace.size:
+        checked_trace = _checked_trace(job, trace)
+        if isinstance(checked_trace, str):
+            return checked_trace, False
+        result.level_energy_trace = checked_trace
+    if result.message.__class__ is not str:
+        result.message = "" if result.message is None else str(result.message)
     if not finite:
         bad = int(np.count_nonzero(~np.isfinite(q)))
         note = f"{describe_method(job)} returned a non-finite q ({bad} of {q.size} entries)"
         result.message = f"{result.message}; {note}" if result.message else note
     result.q = q
     return result, finite
+
+
+def _checked_trace(job: Job, trace: Any) -> np.ndarray | str:
+    """A result's ``level_energy_trace`` as a float array of one column per level (any
+    number of rows; empty: none), or the message of the ``error`` row of a malformed one."""
+    try:
+        values = np.asarray(trace, dtype=float)
+    except (TypeError, ValueError):
+        return f"{describe_method(job)} returned a level_energy_trace that is not numeric"
+    levels = job.problem.n_levels
+    if values.size and (values.ndim != 2 or values.shape[1] != levels):
+        message = f"{describe_method(job)} returned a level_energy_trace of shape {values.shape}, "
+        return message + f"expected (rows, {levels}): one column per level"
+    return values
 
 
 @dataclass

@@ -101,3 +101,73 @@ def test_overhead_refuses_an_unknown_method_without_its_plugin(
 ) -> None:
     assert main(["overhead", "--method", "plugin_fine", "--repeat", "1", "--quiet"]) == 2
     assert "plugin_fine" in capsys.readouterr().err
+
+
+ODD_RESULTS = """
+import numpy as np
+
+from ikbench.problems import Result
+
+
+def _result(problem, **fields):
+    result = Result(q=np.asarray(problem.q0, dtype=float), status="max_iter", iterations=2)
+    for name, value in fields.items():
+        setattr(result, name, value)
+    return result
+
+
+class OddStatus:
+    name = "plugin_odd_status"
+    parameters = {}
+
+    def solve(self, problem):
+        return _result(problem, status="weird")
+
+
+class NumberMessage:
+    name = "plugin_number_message"
+    parameters = {}
+
+    def solve(self, problem):
+        return _result(problem, message=12345)
+
+
+class FlatTrace:
+    name = "plugin_flat_trace"
+    parameters = {}
+
+    def solve(self, problem):
+        return _result(problem, level_energy_trace=np.ones(5))
+
+
+class ListTrace:
+    name = "plugin_list_trace"
+    parameters = {}
+
+    def solve(self, problem):
+        return _result(problem, level_energy_trace=[[1.0] * problem.n_levels] * 3)
+
+
+IKBENCH_METHODS = [OddStatus, NumberMessage, FlatTrace, ListTrace]
+"""
+
+
+def test_a_plugin_result_with_odd_fields_is_a_row_not_a_crash(tmp_path: Path) -> None:
+    plugin = write_plugin(tmp_path, "odd_results", ODD_RESULTS)
+    names = ["plugin_odd_status", "plugin_number_message", "plugin_flat_trace"]
+    args = ["run", "--suite", "paper", "--plugin", str(plugin), "--out", str(tmp_path)]
+    for name in [*names, "plugin_list_trace"]:
+        args += ["--method", name]
+    assert main([*args, "--quiet", "--no-report", "--no-reference"]) == 0
+    frame = read_results(tmp_path / "results.csv")
+    first = {name: rows.iloc[0] for name, rows in frame.groupby("method")}
+    assert first["plugin_odd_status"]["status"] == "error"
+    assert "returned status='weird', not one of converged" in first["plugin_odd_status"]["message"]
+    assert first["plugin_number_message"]["status"] == "max_iter"
+    assert str(first["plugin_number_message"]["message"]) == "12345"
+    assert first["plugin_flat_trace"]["status"] == "error"
+    assert (
+        "level_energy_trace of shape (5,), expected (rows, 2)"
+        in (first["plugin_flat_trace"]["message"])
+    )
+    assert first["plugin_list_trace"]["status"] == "max_iter"  # a list of rows is a trace
