@@ -23,7 +23,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from ikbench.problems.target import ORTHONORMAL_TOL
+from ikbench.problems.target import rotation_fault
 
 FORMAT_NAME = "ikbench-problems"
 FORMAT_VERSION = 2
@@ -44,13 +44,9 @@ class _Strict(BaseModel):
 
 
 def _check_rotation(value: list[list[float]]) -> list[list[float]]:
-    matrix = np.array(value)
-    deviation = float(np.max(np.abs(matrix @ matrix.T - np.eye(3))))
-    if deviation > ORTHONORMAL_TOL or np.linalg.det(matrix) < 0:
-        raise ValueError(
-            f"not a rotation matrix (orthonormal, det +1): |R R^T - I| = "
-            f"{deviation:.2e}, det = {np.linalg.det(matrix):.3f}"
-        )
+    fault = rotation_fault(np.array(value, dtype=float))  # the check of a Target
+    if fault:
+        raise ValueError(fault)
     return value
 
 
