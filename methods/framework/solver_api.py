@@ -34,7 +34,8 @@ from ikbench.problems.target import all_finite, rotation_fault
 TargetPose = Any
 # A query of :meth:`Solver.solve_many`: (targets, q0).
 Query = tuple[Sequence[TargetPose], Any]
-_Query = tuple[list, list, np.ndarray, int]  # checked: positions, rotations, q0, cap
+# A query checked (:meth:`Solver._checked`): positions, rotations, q0, cap.
+CheckedQuery = tuple[list, list, np.ndarray, int]
 
 
 class MethodNotApplicableError(IkBenchError, ValueError):
@@ -81,7 +82,9 @@ class Solver:
         """
         return self._answer(self._checked(targets, q0, max_iter))
 
-    def _checked(self, targets: Sequence[TargetPose], q0: Any, max_iter: int | None) -> _Query:
+    def _checked(
+        self, targets: Sequence[TargetPose], q0: Any, max_iter: int | None
+    ) -> CheckedQuery:
         """The query as the prepared solver takes it, every field checked."""
         positions, rotations = self._poses(targets)
         q = _numeric(q0, "q0")
@@ -96,7 +99,7 @@ class Solver:
         cap = self.problem.max_iter if max_iter is None else _checked_cap(max_iter)
         return positions, rotations, q, cap
 
-    def _answer(self, query: _Query) -> Result:
+    def _answer(self, query: CheckedQuery) -> Result:
         """The prepared solver's answer to a checked query."""
         positions, rotations, q, cap = query
         if isinstance(self.prepared, CompiledSolver):
@@ -132,9 +135,7 @@ class Solver:
             except ProblemDefinitionError as exc:
                 message = str(exc).removeprefix(f"{exc.field}: ")
                 raise ProblemDefinitionError(f"queries[{k}] {exc.field}", message) from None
-        if workers <= 1 or len(queries) < 2:
-            return [self._answer(query) for query in checked]
-        return solve_many(self._solve_query, queries, workers)
+        return solve_many(self._answer, checked, workers)  # checked once, here
 
     def pool(self, workers: int = 2) -> BatchPool:
         """Worker processes forked now, each with this prepared solver: ``pool.solve_many(
