@@ -109,6 +109,22 @@ def progress_bar(
     )
 
 
+def _counted(counts: tuple[int, int, int], status: Status) -> tuple[int, int, int]:
+    """The progress counts with one more solve of ``status``: a problem outside the method's
+    capabilities is no solve that did not converge."""
+    unconverged, outside, failed = counts
+    if status == Status.NOT_APPLICABLE:
+        return unconverged, outside + 1, failed
+    if status != Status.CONVERGED:
+        return unconverged + 1, outside, failed + (status in FAILED_STATUSES)
+    return counts
+
+
+def _show_counts(bar: tqdm | LineProgress, counts: tuple[int, int, int]) -> None:
+    unconverged, outside, failed = counts
+    bar.set_postfix(not_converged=unconverged, not_applicable=outside, failed=failed, refresh=False)
+
+
 def run_jobs(
     jobs: Sequence[Job],
     *,
@@ -131,8 +147,8 @@ def run_jobs(
     """
     executor = executor or SerialExecutor()
     solves: dict[int, Solve] = {}
-    counts = (0, 0)  # (not converged, failed) so far
-    shown: tuple[int, int] | None = None  # as the bar says them
+    counts = (0, 0, 0)  # (not converged, not applicable, failed) so far
+    shown: tuple[int, int, int] | None = None  # as the bar says them
     shown_at = -math.inf
     with progress_bar(len(jobs), quiet=quiet, description=description) as bar:
         for batch in executor.batches(jobs):
@@ -140,17 +156,15 @@ def run_jobs(
                 store.extend([s.row for _, s in batch], [s.encoded for _, s in batch])
             for index, solve in batch:
                 solves[index] = solve
-                status = solve.row["status"]
-                if status != Status.CONVERGED:
-                    counts = (counts[0] + 1, counts[1] + (status in FAILED_STATUSES))
+                counts = _counted(counts, solve.row["status"])
             # tqdm's set_postfix costs about 12 us: the counts are updated at most every
             # POSTFIX_EVERY_S (a display refreshes about as often), and at the end
             if counts != shown and time.monotonic() - shown_at >= POSTFIX_EVERY_S:
                 shown, shown_at = counts, time.monotonic()
-                bar.set_postfix(not_converged=counts[0], failed=counts[1], refresh=False)
+                _show_counts(bar, counts)
             bar.update(len(batch))
         if counts != shown:
-            bar.set_postfix(not_converged=counts[0], failed=counts[1], refresh=False)
+            _show_counts(bar, counts)
     return [solves[i] for i in sorted(solves)]
 
 

@@ -141,11 +141,15 @@ def test_the_progress_line_ends_with_every_solve_counted(capsys, monkeypatch):
     # the counts on the bar are refreshed at most every POSTFIX_EVERY_S, and at the end
     monkeypatch.setattr("sys.stderr.isatty", lambda: False)  # a log: LineProgress
     problems = paper_problems()[:2]
-    variants = [parse_method_spec(s) for s in ("test_claims_success", "spring_zeta")]
+    # rtb_lm takes one frame: the paper's two-frame problems are outside its capabilities
+    specs = ("test_claims_success", "spring_zeta", "rtb_lm")
+    variants = [parse_method_spec(s) for s in specs]
     solves = run_jobs([Job(p, v) for p in problems for v in variants], description="solves")
     statuses = [s.row["status"] for s in solves]
     last = capsys.readouterr().err.strip().splitlines()[-1]
     assert last.startswith(f"solves: {len(solves)}/{len(solves)} (100 %)")
-    unconverged = sum(status != Status.CONVERGED for status in statuses)
+    outside = statuses.count(Status.NOT_APPLICABLE)
+    unconverged = sum(s not in (Status.CONVERGED, Status.NOT_APPLICABLE) for s in statuses)
+    assert outside == len(problems)
     assert unconverged >= 2  # the claims are not believed
-    assert last.endswith(f"not_converged={unconverged}, failed=0")
+    assert last.endswith(f"not_converged={unconverged}, not_applicable={outside}, failed=0")
