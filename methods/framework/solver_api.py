@@ -157,7 +157,7 @@ class Solver:
             )
         positions, rotations = [], []
         for i, (pose, oriented) in enumerate(zip(targets, self._oriented, strict=True)):
-            position, rotation = pose if isinstance(pose, tuple) else (pose, None)
+            position, rotation = _pose_parts(pose, i)
             position = _numeric(position, f"targets[{i}] position")
             if position.shape != (3,):
                 raise ProblemDefinitionError(
@@ -189,6 +189,25 @@ class Solver:
             for t, p, r in zip(self.problem.targets, positions, rotations, strict=True)
         )
         return dataclasses.replace(self.problem, targets=targets, q0=q0, max_iter=cap)
+
+
+def _pose_parts(pose: Any, i: int) -> tuple[Any, Any]:
+    """(position, rotation or None) of the pose of ``targets[i]``: a tuple or list of two
+    items is a pair (position, rotation); anything else a position (three numbers).
+
+    Raises:
+        ProblemDefinitionError: a :class:`Target` (whose springs would be dropped: the
+            solver's are set when it is prepared), naming what to give instead.
+    """
+    if isinstance(pose, Target):
+        raise ProblemDefinitionError(
+            f"targets[{i}]",
+            "is a Target; give its pose, (target.position, target.rotation) "
+            "(the springs are the solver's, set by ikbench.prepare)",
+        )
+    if isinstance(pose, tuple | list) and len(pose) == 2:
+        return pose[0], pose[1]
+    return pose, None
 
 
 def _numeric(values: Any, field: str) -> np.ndarray:

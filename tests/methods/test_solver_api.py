@@ -69,6 +69,7 @@ def test_a_per_solve_method_is_prepared_through_the_same_api(pose_problems) -> N
         (lambda s, p: s.solve(None, p.q0), "targets: must be a list of poses"),
         (lambda s, p: s.solve([(np.zeros(3), np.eye(3))], "abc"), "q0: must be numeric"),
         (lambda s, p: s.solve([(["x", 0, 0], np.eye(3))], p.q0), r"\] position: must be numeric"),
+        (lambda s, p: s.solve(list(p.targets), p.q0), r"targets\[0\]: is a Target; give its"),
     ],
 )
 @pytest.mark.parametrize("spec", ["spring_zeta", "mink"])  # compiled, and through a Problem
@@ -76,6 +77,15 @@ def test_bad_queries_name_the_field(call, field: str, spec: str, pose_problems) 
     solver = _prepared(spec, pose_problems[0])
     with pytest.raises(ProblemDefinitionError, match=field):
         call(solver, pose_problems[0])
+
+
+@pytest.mark.parametrize("spec", ["spring_zeta", "mink"])
+def test_a_pose_given_as_a_list_answers_as_the_pair(spec: str, pose_problems) -> None:
+    problem = pose_problems[1]
+    solver, target = _prepared(spec, problem), problem.targets[0]
+    as_pair = solver.solve([(target.position, target.rotation)], problem.q0)
+    as_list = solver.solve([[target.position.tolist(), target.rotation.tolist()]], problem.q0)
+    np.testing.assert_array_equal(as_list.q, as_pair.q)
 
 
 def test_a_q0_off_the_manifold_is_refused_before_the_compiled_loop() -> None:
