@@ -169,11 +169,6 @@ def _robot(spec: RobotSpec, base: Path, cache: dict) -> Robot:
         robot = get_robot(spec.name)
     except UnknownRobotError as exc:
         raise ProblemDefinitionError("robot.name", str(exc)) from None
-    if spec.length_unit is not None and spec.length_unit != robot.length_unit:
-        raise ProblemDefinitionError(
-            "robot.length_unit",
-            f"robot {robot.name!r} is in {robot.length_unit}, the file says {spec.length_unit}",
-        )
     if not spec.limit_policy:
         return robot
     key = (spec.name, tuple(sorted(spec.limit_policy.items())))
@@ -194,14 +189,45 @@ def _rotation(target: Any) -> np.ndarray | None:
     return None
 
 
-def _build(spec: ProblemSpec, base: Path, cache: dict) -> Problem:
-    robot = _robot(spec.robot, base, cache)
-    for i, target in enumerate(spec.targets):
-        robot.frame_id(target.frame, f"targets[{i}].frame")
-    if len(spec.q0) != robot.nq:
-        raise ProblemDefinitionError(
-            "q0", f"robot {robot.name!r} has {robot.nq} joints, got {len(spec.q0)} values"
+class _Faults(Exception):
+    """Every error :func:`_build` found in one problem once its robot was known."""
+
+    def __init__(self, faults: list[ProblemDefinitionError]) -> None:
+        super().__init__(faults)
+        self.faults = faults
+
+
+def _robot_faults(spec: ProblemSpec, robot: Robot) -> list[ProblemDefinitionError]:
+    """What the problem gets wrong about its robot: the unit, each target's frame, q0's
+    length (all of them, not the first alone)."""
+    faults = []
+    unit = spec.robot.length_unit
+    if spec.robot.urdf is None and unit is not None and unit != robot.length_unit:
+        faults.append(
+            ProblemDefinitionError(
+                "robot.length_unit",
+                f"robot {robot.name!r} is in {robot.length_unit}, the file says {unit}",
+            )
         )
+    for i, target in enumerate(spec.targets):
+        try:
+            robot.frame_id(target.frame, f"targets[{i}].frame")
+        except ProblemDefinitionError as exc:
+            faults.append(exc)
+    if len(spec.q0) != robot.nq:
+        faults.append(
+            ProblemDefinitionError(
+                "q0", f"robot {robot.name!r} has {robot.nq} joints, got {len(spec.q0)} values"
+            )
+        )
+    return faults
+
+
+def _build(spec: ProblemSpec, base: Path, cache: dict) -> Problem:
+    """The problem of ``spec``. Raises ProblemDefinitionError when its robot cannot be had,
+    else :class:`_Faults` with every error found before the problem is made."""
+    robot = _robot(spec.robot, base, cache)
+    faults = _robot_faults(spec, robot)
     rules = spring_rules(robot.reach)
     targets = []
     for i, t in enumerate(spec.targets):
@@ -214,7 +240,9 @@ def _build(spec: ProblemSpec, base: Path, cache: dict) -> Problem:
             targets.append(Target(t.frame, np.array(t.position), rotation, kf, km, t.level, t.name))
         except ProblemDefinitionError as exc:
             field = f"targets[{i}].{exc.field.split('.')[-1]}"
-            raise ProblemDefinitionError(field, _message(exc)) from None
+            faults.append(ProblemDefinitionError(field, _message(exc)))
+    if faults:
+        raise _Faults(faults)
     s = spec.stopping
     return Problem(
         id=spec.id,
@@ -263,6 +291,8 @@ def load_problems(path: str | Path) -> list[Problem]:
         ids.add(spec.id)
         try:
             problems.append(_build(spec, path.parent, cache))
+        except _Faults as found:
+            issues += [FileIssue(label, _field_of(exc), _message(exc)) for exc in found.faults]
         except ProblemDefinitionError as exc:
             issues.append(FileIssue(label, _field_of(exc), _message(exc)))
     if issues:

@@ -144,6 +144,27 @@ def test_every_error_of_a_file_is_reported(tmp_path):
     ]
 
 
+def test_every_error_of_one_problem_is_reported(tmp_path):
+    """Once its robot is known, a problem's unit, frames and q0 are all checked (a file
+    is not mended one error at a time)."""
+    document = _base(tmp_path)
+    problem = document["problems"][1]
+    problem["robot"]["length_unit"] = "m"  # paper9-planar is in mm
+    problem["targets"][0]["frame"] = "nose"
+    problem["targets"][2]["frame"] = "ear"
+    problem["q0"] = [0.0]
+    path = tmp_path / "many.yaml"
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(ProblemFileError) as info:
+        load_problems(path)
+    assert [i.field for i in info.value.issues] == [
+        "robot.length_unit",
+        "targets[0].frame",
+        "targets[2].frame",
+        "q0",
+    ]
+
+
 def test_nothing_runs_from_a_file_that_failed_validation(tmp_path, capsys):
     document = _base(tmp_path)
     document["problems"][1]["targets"][0]["kf"] = -1.0
