@@ -234,7 +234,9 @@ class Pybullet(Method):
     name = "pybullet"
     description = "pybullet calculateInverseKinematics (Bullet DLS, DIRECT mode), one pose"
     info = MethodInfo(role="peer", rank=115)  # no default suite: FK agrees to 1e-7 only
-    capabilities = Capabilities.single_pose(position_only=True, joint_limits="ignore")
+    capabilities = Capabilities.single_pose(
+        position_only=True, joint_limits="ignore", continuous=True
+    )
     distributions = ("pybullet",)
     parameters = {
         "max_iterations": Parameter(

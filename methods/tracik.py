@@ -122,7 +122,9 @@ class TracIk(Method):
         suites=(EVERY_SUITE,),
         threads=2,  # KDL and NLopt race in two threads against the wall-clock budget
     )
-    capabilities = Capabilities.single_pose(position_only=False, joint_limits="constraint")
+    capabilities = Capabilities.single_pose(
+        position_only=False, joint_limits="constraint", continuous=True
+    )
     distributions = ("pytracik",)
     parameters = {
         "timeout_ms": Parameter(

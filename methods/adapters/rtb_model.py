@@ -65,7 +65,9 @@ OWN_LOOP_NOTE = "own compiled loop: iterations are the library's, no per-iterati
 POSITION_MASK = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
 FULL_MASK = np.ones(6)
 
-RTB_CAPABILITIES = Capabilities.single_pose(position_only=True, joint_limits="reject")
+RTB_CAPABILITIES = Capabilities.single_pose(
+    position_only=True, joint_limits="reject", continuous=True
+)
 
 RAND_SEED = 0  # the C library's rand() before every solve: the Toolbox's draws repeat
 

@@ -13,6 +13,11 @@ metres, the limits of the model (a revolute joint without limits is ``continuous
 Either way the joint limits the adapters use are the Pinocchio model's (:attr:`lower`,
 :attr:`upper`), not the file's, and a test checks the libraries' forward kinematics against
 Pinocchio's to 1e-9 m and rad on every built-in robot they take.
+
+A URDF ``continuous`` joint is one angle to the libraries and a (cos, sin) pair in the
+Pinocchio configuration (a revolute joint on the circle, ``JointModelRUB*``):
+:meth:`SerialChain.library_q` gives its angle, ``atan2(sin, cos)`` in (-pi, pi], and
+:meth:`SerialChain.robot_q` its pair again; it has no limits (``-inf``, ``+inf``).
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from __future__ import annotations
 import weakref
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -33,9 +38,12 @@ from ikbench.problems.robot_data import DISTRIBUTION, example_robot_urdf
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
+_CIRCLE_JOINTS = {"JointModelRUBX": "X", "JointModelRUBY": "Y", "JointModelRUBZ": "Z"}
+
+
 class UnsupportedChainError(IkBenchError, ValueError):
     """The chain to a frame has a joint a single-frame library cannot load as one URDF
-    joint (only revolute and prismatic joints of one coordinate are)."""
+    joint (only revolute, continuous and prismatic joints of one axis are)."""
 
 
 @dataclass(frozen=True)
@@ -44,14 +52,16 @@ class SerialChain:
 
     Attributes:
         frame: The tip frame of the robot.
-        q_index: Index in the robot's q of each chain joint, root to tip.
+        q_index: Index in the robot's q of each chain joint, root to tip (of the cos of a
+            continuous joint, whose sin follows it).
         lower: Lower limit of each chain joint from the Pinocchio model, rad or m
-            (``-inf``: none).
+            (``-inf``: none, as for every continuous joint).
         upper: Upper limit of each chain joint (``+inf``: none).
         urdf_text: The URDF the libraries load, metres.
         base_link: Root link of that URDF (the robot's world frame).
         tip_link: The link of ``frame`` in that URDF.
         from_source: Whether the URDF is the robot's own file (else generated).
+        circle: Positions in the chain of its continuous joints (their q a (cos, sin) pair).
     """
 
     frame: str
@@ -62,6 +72,7 @@ class SerialChain:
     base_link: str
     tip_link: str
     from_source: bool
+    circle: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.intp))
 
     @property
     def n(self) -> int:
@@ -69,13 +80,24 @@ class SerialChain:
         return int(self.q_index.size)
 
     def library_q(self, q: np.ndarray) -> np.ndarray:
-        """The chain's joint values (rad, m) of a robot configuration."""
-        return np.asarray(q, dtype=float)[self.q_index]
+        """The chain's joint values (rad, m) of a robot configuration; a continuous joint's
+        angle in (-pi, pi]."""
+        q = np.asarray(q, dtype=float)
+        values = q[self.q_index]
+        if self.circle.size:
+            cos_at = self.q_index[self.circle]
+            values[self.circle] = np.arctan2(q[cos_at + 1], q[cos_at])
+        return values
 
     def robot_q(self, q_chain: np.ndarray, q0: np.ndarray) -> np.ndarray:
-        """``q0`` with the chain's joints set to ``q_chain``."""
+        """``q0`` with the chain's joints set to ``q_chain`` (a continuous joint's angle as
+        its (cos, sin) pair)."""
         q = np.array(q0, dtype=float)
-        q[self.q_index] = np.asarray(q_chain, dtype=float)
+        q_chain = np.asarray(q_chain, dtype=float)
+        q[self.q_index] = q_chain
+        if self.circle.size:
+            cos_at, angle = self.q_index[self.circle], q_chain[self.circle]
+            q[cos_at], q[cos_at + 1] = np.cos(angle), np.sin(angle)
         return q
 
 
@@ -90,11 +112,16 @@ def path_joints(robot: Robot, frame: str) -> list[int]:
 
 
 def _joint_kind(robot: Robot, joint: int) -> tuple[str, tuple[float, float, float]]:
-    """URDF type (``revolute`` or ``prismatic``) and axis of a chain joint."""
+    """URDF type (``revolute``, ``continuous`` or ``prismatic``) and axis of a chain joint
+    (``continuous``: on the circle, a (cos, sin) pair in q)."""
     jmodel = robot.model.joints[joint]
     name = jmodel.shortname()
     if name in ("JointModelRX", "JointModelRY", "JointModelRZ"):
         return "revolute", _AXES[name[-1]]
+    if name in _CIRCLE_JOINTS:
+        return "continuous", _AXES[_CIRCLE_JOINTS[name]]
+    if name == "JointModelRevoluteUnboundedUnaligned":
+        return "continuous", tuple(float(a) for a in jmodel.extract().axis)  # type: ignore[return-value]
     if name in ("JointModelPX", "JointModelPY", "JointModelPZ"):
         return "prismatic", _AXES[name[-1]]
     if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
@@ -102,7 +129,7 @@ def _joint_kind(robot: Robot, joint: int) -> tuple[str, tuple[float, float, floa
         return ("revolute" if "Revolute" in name else "prismatic"), axis  # type: ignore[return-value]
     raise UnsupportedChainError(
         f"joint {robot.model.names[joint]!r} of {robot.name!r} is a {name}; single-frame "
-        "libraries take revolute and prismatic joints of one coordinate"
+        "libraries take revolute, continuous and prismatic joints of one axis"
     )
 
 
@@ -126,7 +153,7 @@ def generated_urdf(robot: Robot, frame: str) -> tuple[str, str, str]:
         kind, axis = _joint_kind(robot, joint)
         name, idx = model.names[joint], model.joints[joint].idx_q
         scale = metres if kind == "prismatic" else 1.0
-        bounded = np.isfinite(lower[idx]) and np.isfinite(upper[idx])
+        bounded = kind != "continuous" and np.isfinite(lower[idx]) and np.isfinite(upper[idx])
         urdf_type = kind if bounded or kind == "prismatic" else "continuous"
         limit = (
             f'<limit lower="{float(lower[idx] * scale)!r}" upper="{float(upper[idx] * scale)!r}" '
@@ -206,19 +233,22 @@ def serial_chain(robot: Robot, frame: str) -> SerialChain:
     per_robot = _CHAINS.setdefault(robot, {})
     if frame not in per_robot:
         joints = path_joints(robot, frame)
-        for joint in joints:
-            _joint_kind(robot, joint)
+        continuous = [_joint_kind(robot, joint)[0] == "continuous" for joint in joints]
         q_index = np.array([robot.model.joints[j].idx_q for j in joints], dtype=np.intp)
+        circle = np.flatnonzero(continuous).astype(np.intp)
+        lower, upper = robot.lower_limits[q_index], robot.upper_limits[q_index]
+        lower[circle], upper[circle] = -np.inf, np.inf
         source = _from_source(robot, frame)
         text, base, tip = source or generated_urdf(robot, frame)
         per_robot[frame] = SerialChain(
             frame=frame,
             q_index=q_index,
-            lower=robot.lower_limits[q_index],
-            upper=robot.upper_limits[q_index],
+            lower=lower,
+            upper=upper,
             urdf_text=text,
             base_link=base,
             tip_link=tip,
             from_source=source is not None,
+            circle=circle,
         )
     return per_robot[frame]

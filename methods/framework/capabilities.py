@@ -53,14 +53,18 @@ class Capabilities:
     environment: str | None = None
 
     @classmethod
-    def single_pose(cls, *, position_only: bool, joint_limits: LimitHandling) -> Self:
-        """A one-pose library's capabilities: one frame, one level, fixed base, plain joints,
-        its own compiled loop (the Toolbox, TRAC-IK, SimpleIk, optik, pybullet)."""
+    def single_pose(
+        cls, *, position_only: bool, joint_limits: LimitHandling, continuous: bool = False
+    ) -> Self:
+        """A one-pose library's capabilities: one frame, one level, fixed base, its own
+        compiled loop (the Toolbox, TRAC-IK, SimpleIk, optik, pybullet); continuous joints
+        only if ``continuous`` (it loads a serial chain's, whose angle
+        :class:`~ikbench.methods.adapters.serial_chain.SerialChain` maps)."""
         return cls(
             max_frames=1,
             priorities="none",
             position_only=position_only,
-            manifold=False,
+            manifold=continuous,
             floating_base=False,
             joint_limits=joint_limits,
             own_loop=True,
@@ -119,7 +123,14 @@ class Capabilities:
             targets += f" on at most {self.max_frames} frames"
         levels = "any" if self.max_levels is None else str(self.max_levels)
         kinds = "full pose and position" if self.position_only else "full pose"
-        extras = [name for name in ("manifold", "floating_base") if getattr(self, name)]
+        extras = [
+            label
+            for label, taken in (
+                ("continuous joints", self.manifold),
+                ("floating base", self.floating_base),
+            )
+            if taken
+        ]
         loop = "own compiled loop" if self.own_loop else "shared driver"
         limits: str = self.joint_limits
         if limits == "clamp":
