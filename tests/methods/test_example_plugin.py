@@ -26,6 +26,7 @@ from ikbench.bench.run.job import Job
 from ikbench.bench.run.solve import solve_job
 from ikbench.methods.framework.plugins import load_plugins
 from ikbench.methods.framework.registry import method_origin, parse_method_spec
+from ikbench.problems import build_suite
 
 __all__ = ("sandbox_registry",)
 
@@ -123,3 +124,15 @@ def test_the_example_module_loads_with_plugin_path_and_converges() -> None:
         assert row["energy_l0"] < 0.1
     weighted_equally = parse_method_spec("jacobian_transpose:level_weight=1.0")
     assert solve_job(Job(paper_tests()[0], weighted_equally)).row["status"] != "error"
+
+
+@pytest.mark.usefixtures("sandbox_registry")
+def test_the_example_steps_on_a_manifold() -> None:
+    """Its step has nv entries: on a floating base (nq 36, nv 35) it runs, not errs."""
+    load_plugins([str(MODULE_FILE)], entry_points=False)
+    variant = parse_method_spec("jacobian_transpose")
+    for problem in build_suite("whole-body", count=2):
+        assert problem.robot.nq != problem.robot.nv
+        row = solve_job(Job(problem, variant, "whole-body")).row
+        assert row["status"] not in ("error", "not_applicable"), row["message"]
+        assert row["iterations"] > 0

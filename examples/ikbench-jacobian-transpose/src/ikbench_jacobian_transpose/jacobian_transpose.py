@@ -55,7 +55,7 @@ class JacobianTranspose:
         stack = TaskStack(problem)
         spring = stack.spring * self.level_weight ** stack.row_level.astype(float)
         weighted_error = np.empty(stack.n_rows)
-        direction = np.empty(problem.robot.nq)
+        direction = np.empty(problem.robot.nv)  # a step has nv entries (nq on the manifold)
         image = np.empty(stack.n_rows)
 
         def step(q: np.ndarray, stack: TaskStack, level_energy: np.ndarray, k: int) -> np.ndarray:
