@@ -15,7 +15,7 @@ import pytest
 from _paths import REPO
 
 from ikbench.bench.cli.reference_data import default_problems_needing_reference
-from ikbench.problems import DEFAULT_SUITES, build_suite, reference_cache
+from ikbench.problems import DEFAULT_SUITES, build_suite, evaluate, reference_cache
 from ikbench.problems.arithmetic import norm3
 from ikbench.problems.reference_cache import reference_for
 from ikbench.problems.reference_data import (
@@ -101,16 +101,52 @@ def _sample(problems, families=("conflict", "unreachable", "multilevel")):
     return picked
 
 
+def _assert_attained(problem, reference) -> None:
+    """The reference's configuration attains its level energies, by the common evaluator:
+    the deepest level with a value that was solved for (not known by construction) to
+    rounding, every level above it within twice its slack (a feasible configuration). The
+    deepest level of a reference cut short (a known optimum no start attained, the levels
+    below it unknown) is the known value, not attained."""
+    values = reference.level_energy
+    known = problem.reference_level_energy or (None,) * problem.n_levels
+    attained = evaluate(problem, reference.q).level_energy
+    deepest = max(level for level, value in enumerate(values) if value is not None)
+    complete = all(value is not None for value in values)
+    for level, value in enumerate(values[: deepest + 1]):
+        margin = 2 * level_slack(problem, level, value) + 1e-9 * abs(value)
+        if level < deepest or (complete and known[level] is not None):
+            assert attained[level] <= value + margin, (problem.id, level, attained[level], value)
+        elif known[level] is None:
+            assert attained[level] == pytest.approx(value, rel=1e-9, abs=1e-12), (problem.id, level)
+
+
 @pytest.mark.slow
-def test_a_fresh_solve_agrees_with_the_shipped_references(default_problems):
+def test_every_shipped_reference_is_attained_by_its_configuration(default_problems):
+    for problem in default_problems:
+        _assert_attained(problem, reference_for(problem, use_cache=False))
+
+
+@pytest.mark.slow
+def test_the_shipped_references_are_attained_and_no_fresh_solve_beats_them(default_problems):
+    """Each shipped reference is attained by its shipped configuration (the evaluator's
+    energies: the same on any CPU), and a fresh solve here finds nothing lexicographically
+    better (else the data are stale: ``make reference``). A fresh solve may end in a worse
+    local optimum on another CPU, where BLAS rounds differently and SciPy's multi-start
+    lands elsewhere (on an AMD EPYC Zen 4 with AVX-512, level 2 of ``multilevel/ur5/000``
+    came out 0.2017 against the shipped 0.1795, levels 0 and 1 the same): that leaves the
+    shipped upper bound valid, and the levels below such a level are not compared."""
     for problem in _sample(default_problems):
         shipped = reference_for(problem, use_cache=False)
+        _assert_attained(problem, shipped)
         fresh = reference_for(problem, use_cache=False, use_shipped=False)
         for level, (a, b) in enumerate(zip(shipped.level_energy, fresh.level_energy, strict=True)):
             assert (a is None) == (b is None), (problem.id, level)
-            if a is not None:
-                tolerance = 2 * level_slack(problem, level, a) + 1e-6 * abs(a)
-                assert abs(a - b) <= tolerance, (problem.id, level, a, b)
+            if a is None:
+                break
+            tolerance = 2 * level_slack(problem, level, a) + 1e-6 * abs(a)
+            assert b >= a - tolerance, ("a fresh solve beats the shipped data", problem.id, level)
+            if b > a + tolerance:  # another local optimum: the lower levels follow from it
+                break
 
 
 def test_a_data_file_of_another_format_is_refused_with_its_path(tmp_path):
