@@ -39,6 +39,7 @@ import numpy as np
 import pandas as pd
 
 from ikbench.bench import schema
+from ikbench.problems.exceptions import IkBenchError
 
 PARAM_PREFIX = "param_"
 # Columns measured by a clock: the only ones that may differ between two runs of a suite.
@@ -270,6 +271,58 @@ def read_results(path: Path | str | io.StringIO) -> pd.DataFrame:
             environment_id(parse_versions(text)) if text else "" for text in frame[LEGACY_VERSIONS]
         ]
     return pd.DataFrame({name: _typed(name, frame[name]) for name in frame.columns})
+
+
+# what every report and comparison reads, whatever the suites: a file without one is not
+# ikbench's (the sections of some suites read more, named when they are missing)
+CORE_COLUMNS = (
+    "problem_id",
+    "family",
+    "robot",
+    "method",
+    "method_label",
+    "status",
+    "verified",
+    "iterations",
+    "wall_time_s",
+    "time_per_iter_s",
+)
+
+
+class ResultsFileError(IkBenchError, ValueError):
+    """A results file lacks columns a report or a comparison reads (each named)."""
+
+
+def read_checked_results(path: Path | str) -> pd.DataFrame:
+    """:func:`read_results` of a file a report or a comparison will read.
+
+    Raises:
+        ResultsFileError: the file has columns but not :data:`CORE_COLUMNS`, every missing
+            one named.
+    """
+    frame = read_results(path)
+    missing = [name for name in CORE_COLUMNS if name not in frame.columns]
+    if len(frame.columns) and missing:
+        raise ResultsFileError(
+            f"{path}: not a results file ikbench can read: no column {', '.join(missing)}"
+        )
+    return frame
+
+
+def missing_column(
+    exc: KeyError, frame: pd.DataFrame, path: Path | str, reader: str = "the report"
+) -> ResultsFileError | None:
+    """The error to raise for ``exc``, a KeyError that ``reader`` met in ``frame`` (read
+    from ``path``), when it is about declared columns the file does not have; None for any
+    other KeyError (a fault of the reader, raised as it is)."""
+    words = dict.fromkeys(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", str(exc)))
+    absent = [w for w in words if w not in frame.columns and schema.column_of(w) is not None]
+    if not absent:
+        return None
+    return ResultsFileError(
+        f"{path}: {reader} needs column {', '.join(absent)}, which the file does not have "
+        "(a file from an older ikbench, or edited)"
+    )
 
 
 def _with_traces(frame: pd.DataFrame, traces_path: Path) -> pd.DataFrame:

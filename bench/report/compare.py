@@ -19,7 +19,7 @@ import pandas as pd
 from ikbench.bench.report.applicable import applicable
 from ikbench.bench.report.blocks import Section, note_block, table_block
 from ikbench.bench.report.stats import ALPHA, mcnemar_p, rate, wilcoxon_p
-from ikbench.bench.results import read_results
+from ikbench.bench.results import missing_column, read_checked_results
 
 GROUP = ("method_label", "family", "robot")
 ALL_ROBOTS = "all robots"
@@ -100,7 +100,15 @@ def load_and_compare(
     csv_a: Path, csv_b: Path, time_threshold: float = TIME_THRESHOLD
 ) -> pd.DataFrame:
     """:func:`compare_runs` of two results files."""
-    return compare_runs(read_results(csv_a), read_results(csv_b), time_threshold)
+    a, b = read_checked_results(csv_a), read_checked_results(csv_b)
+    try:
+        return compare_runs(a, b, time_threshold)
+    except KeyError as exc:
+        reader = "the comparison"
+        error = missing_column(exc, a, csv_a, reader) or missing_column(exc, b, csv_b, reader)
+        if error is None:
+            raise
+        raise error from None
 
 
 def _interval(value: float, low: float, high: float) -> str:

@@ -25,8 +25,9 @@ from ikbench.bench.results import (
     ENV_COLUMN,
     environment_id,
     legacy_environments,
+    missing_column,
     parse_versions,
-    read_results,
+    read_checked_results,
 )
 
 TEMPLATE = "report.html.j2"
@@ -258,5 +259,11 @@ def write_report(
 
 def rebuild_report(csv_path: Path, out_dir: Path, workers: int = 1) -> tuple[Path, Path]:
     """Rebuild summary.csv and report.html from a results.csv alone (and run.json beside it)."""
-    results = read_results(csv_path)
-    return write_report(results, out_dir, load_metadata(csv_path), Path(csv_path).name, workers)
+    results = read_checked_results(csv_path)
+    try:
+        return write_report(results, out_dir, load_metadata(csv_path), Path(csv_path).name, workers)
+    except KeyError as exc:
+        error = missing_column(exc, results, csv_path)
+        if error is None:
+            raise
+        raise error from None

@@ -257,3 +257,28 @@ def test_a_registry_change_does_not_change_the_report_of_an_old_csv(
     assert (tmp_path / "report.html").read_bytes() == (plugin_run / "report.html").read_bytes()
     page = parse((tmp_path / "report.html").read_text())
     assert NO_DATA not in page.sections["table2"]
+
+
+def test_a_csv_that_is_not_a_results_file_is_refused_naming_its_columns(tmp_path, capsys):
+    foreign = tmp_path / "foreign.csv"
+    foreign.write_text("a,b\n1,2\n")
+    for command in (["report", str(foreign)], ["compare", str(foreign), str(foreign)]):
+        assert main(command) == 2
+        error = capsys.readouterr().err
+        assert "not a results file ikbench can read: no column problem_id, family" in error
+        assert "Traceback" not in error
+    assert not (tmp_path / "report.html").exists()
+
+
+@pytest.mark.slow
+def test_a_results_file_without_a_column_a_section_reads_is_refused_naming_it(
+    paper_run, tmp_path, capsys
+):
+    frame = pd.read_csv(paper_run / "results.csv", dtype=str, keep_default_na=False)
+    edited = tmp_path / "results.csv"
+    frame.drop(columns=["t0_frame", "stop_levels"]).to_csv(edited, index=False)
+    assert main(["report", str(edited), "--out", str(tmp_path)]) == 2
+    error = capsys.readouterr().err
+    assert f"{edited}: the report needs column " in error
+    assert "t0_frame" in error or "stop_levels" in error
+    assert "Traceback" not in error
