@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class IkBenchError(Exception):
     """Base class of every error raised by ikbench."""
@@ -16,7 +18,13 @@ class ProblemDefinitionError(IkBenchError, ValueError):
 
     def __init__(self, field: str, message: str) -> None:
         self.field = field
+        self.message = message
         super().__init__(f"{field}: {message}")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # pickled as its two arguments (the default would call it with the text alone): it
+        # crosses process boundaries, from a batch's or a run's worker processes
+        return (type(self), (self.field, self.message), self.__dict__)
 
 
 class UnknownFrameError(ProblemDefinitionError):

@@ -64,6 +64,9 @@ class ProblemFileError(ProblemDefinitionError):
     def __str__(self) -> str:
         return str(self.args[0])
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self.path, self.issues), self.__dict__)
+
 
 def _dotted(loc: Sequence[str | int]) -> str:
     text = ""

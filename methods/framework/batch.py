@@ -106,15 +106,24 @@ class BatchPool:
         solve: ``solve(query) -> Result``, e.g. a prepared solver's ``solve`` (prepared before
             the pool is opened, so that the workers inherit it).
         workers: Number of processes (1: no processes, the loop in this process).
+        check: ``check(queries) -> queries``: every query of a batch checked (and made what
+            ``solve`` takes) here, before any is solved, so that a bad one raises before a
+            worker spends time on the batch (None: taken as given).
 
     Raises:
         ValueError: ``workers`` < 1, or more than one worker where ``fork`` is unavailable.
     """
 
-    def __init__(self, solve: QuerySolve, workers: int = 2) -> None:
+    def __init__(
+        self,
+        solve: QuerySolve,
+        workers: int = 2,
+        check: Callable[[Sequence[Any]], Sequence[Any]] | None = None,
+    ) -> None:
         if workers < 1:
             raise ValueError(f"workers must be at least 1, got {workers}")
         self.solve = solve
+        self.check = check
         self.workers = workers
         self._key = id(self)
         self._pool: Any = None
@@ -127,7 +136,10 @@ class BatchPool:
             self._pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"))
 
     def solve_many(self, queries: Sequence[Any]) -> list[Result]:
-        """The result of every query, in order (as ``[solve(q) for q in queries]``)."""
+        """The result of every query, in order (as ``[solve(q) for q in queries]``), each
+        checked first when the pool has a ``check``."""
+        if self.check is not None:
+            queries = self.check(queries)
         if self._pool is None or len(queries) < 2:
             return [self.solve(query) for query in queries]
         chunks = chunked(queries, self.workers * CHUNKS_PER_WORKER)

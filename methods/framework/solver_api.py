@@ -122,6 +122,20 @@ class Solver:
         Raises:
             ProblemDefinitionError: a query is wrong, named ``queries[k] <field>``.
         """
+        return solve_many(self._answer, self._checked_queries(queries), workers)
+
+    def pool(self, workers: int = 2) -> BatchPool:
+        """Worker processes forked now, each with this prepared solver: ``pool.solve_many(
+        queries)`` answers queries ``(targets, q0)``, every one checked before any is solved,
+        as :meth:`solve_many` does; close it (or use ``with``) when done."""
+        return BatchPool(self._answer, workers, check=self._checked_queries)
+
+    def _checked_queries(self, queries: Sequence[Query]) -> list[CheckedQuery]:
+        """Every query ``(targets, q0)`` checked, in order (checked once, here).
+
+        Raises:
+            ProblemDefinitionError: a query is wrong, named ``queries[k] <field>``.
+        """
         checked = []
         for k, query in enumerate(queries):
             try:
@@ -133,18 +147,8 @@ class Solver:
             try:
                 checked.append(self._checked(targets, q0, None))
             except ProblemDefinitionError as exc:
-                message = str(exc).removeprefix(f"{exc.field}: ")
-                raise ProblemDefinitionError(f"queries[{k}] {exc.field}", message) from None
-        return solve_many(self._answer, checked, workers)  # checked once, here
-
-    def pool(self, workers: int = 2) -> BatchPool:
-        """Worker processes forked now, each with this prepared solver: ``pool.solve_many(
-        queries)`` answers queries ``(targets, q0)``; close it (or use ``with``) when done."""
-        return BatchPool(self._solve_query, workers)
-
-    def _solve_query(self, query: Query) -> Result:
-        targets, q0 = query
-        return self.solve(targets, q0)
+                raise ProblemDefinitionError(f"queries[{k}] {exc.field}", exc.message) from None
+        return checked
 
     def _poses(self, targets: Sequence[TargetPose]) -> tuple[list, list]:
         if isinstance(targets, str | bytes) or not hasattr(targets, "__len__"):

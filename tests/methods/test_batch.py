@@ -16,7 +16,7 @@ from ikbench.methods.framework.batch import (
     unpack_results,
 )
 from ikbench.methods.framework.prepared import prepare_solver
-from ikbench.problems import build_suite
+from ikbench.problems import ProblemDefinitionError, Result, Status, build_suite
 
 
 @pytest.fixture(scope="module")
@@ -75,6 +75,32 @@ def test_a_worker_error_reaches_the_caller() -> None:
         solve_many(solve, [1, 2, 3], workers=2)
     with pytest.raises(ValueError, match="workers"):
         BatchPool(solve, workers=0)
+
+
+def test_a_bad_query_in_a_solvers_pool_is_named_and_the_pool_goes_on(pose_problems) -> None:
+    """Checked before any is solved, as ``solve_many`` checks (a worker raising the error
+    had broken the whole pool: the error did not survive pickling)."""
+    solver = ikbench.prepare("spring_zeta", "panda", frames=["panda_hand_tcp"], max_iter=100)
+    queries = [([(p.targets[0].position, p.targets[0].rotation)], p.q0) for p in pose_problems]
+    bad = list(queries)
+    bad[5] = ([(np.array([np.nan, 0.0, 0.0]), np.eye(3))], pose_problems[5].q0)
+    with solver.pool(workers=2) as pool:
+        with pytest.raises(ProblemDefinitionError, match=r"queries\[5\] targets\[0\] position"):
+            pool.solve_many(bad)
+        _assert_same(pool.solve_many(queries), [solver.solve(*query) for query in queries])
+
+
+def test_a_problem_error_raised_in_a_worker_reaches_the_caller_whole() -> None:
+    def solve(query: int):
+        if query == 3:
+            raise ProblemDefinitionError("targets[0].frame", f"no frame in query {query}")
+        return Result(q=np.zeros(1), status=Status.CONVERGED, iterations=query)
+
+    with BatchPool(solve, workers=2) as pool:
+        with pytest.raises(ProblemDefinitionError, match="no frame in query 3") as info:
+            pool.solve_many([1, 2, 3, 4])
+        assert info.value.field == "targets[0].frame"
+        assert [r.iterations for r in pool.solve_many([1, 2])] == [1, 2]  # not broken
 
 
 def test_a_worker_that_dies_raises_instead_of_hanging() -> None:

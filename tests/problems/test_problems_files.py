@@ -248,3 +248,20 @@ def test_base_document_is_valid(tmp_path):
     path = tmp_path / "ok.yaml"
     path.write_text(yaml.safe_dump(document))
     assert len(load_problems(path)) == 2
+
+
+def test_a_file_error_survives_pickling_for_worker_processes(tmp_path):
+    import pickle
+
+    document = _base(tmp_path)
+    document["problems"][1]["q0"] = [0.0]
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(ProblemFileError) as info:
+        load_problems(path)
+    again = pickle.loads(pickle.dumps(info.value))
+    assert (str(again), again.field, again.issues) == (
+        str(info.value),
+        info.value.field,
+        info.value.issues,
+    )
