@@ -75,8 +75,9 @@ class Target:
                 if self.rotation is not None:
                     raise ProblemDefinitionError(
                         f"{where}.km",
-                        "required for a target with a rotation (the torsion spring K_m, "
-                        "energy per squared rad, a finite number >= 0; km=0.0 for none)",
+                        "required for a target with a rotation, got none or NaN (the torsion "
+                        "spring K_m, energy per squared rad, a finite number >= 0; km=0.0 for "
+                        "none)",
                     )
                 value = 0.0
             if not (isinstance(value, int | float | np.floating) and np.isfinite(value)):

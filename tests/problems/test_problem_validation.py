@@ -77,6 +77,8 @@ def test_a_target_with_a_rotation_needs_its_torsion_spring_given() -> None:
     with pytest.raises(ProblemDefinitionError, match="km: required for a target with a") as info:
         Target("ee", [0.0, 0.0, 1.0], np.eye(3), kf=2.0)
     assert info.value.field == "target.km"
+    with pytest.raises(ProblemDefinitionError, match="got none or NaN"):
+        Target("ee", [0.0, 0.0, 1.0], np.eye(3), km=float("nan"))  # NaN is no spring either
     assert Target("ee", [0.0, 0.0, 1.0], np.eye(3), km=0.0).km == 0.0  # none, on purpose
     assert Target("ee", [0.0, 0.0, 1.0]).km == 0.0  # position-only: none by default
 
