@@ -57,7 +57,7 @@ from ikbench.problems import Problem, Result, TaskStack
 OINK_CAPABILITIES = Capabilities(
     priorities="strict",
     position_only=True,
-    manifold=False,
+    manifold=True,  # continuous joints: roboplan's q is Pinocchio's (cos, sin) pairs too
     floating_base=False,
     joint_limits="constraint",
 )

@@ -120,7 +120,9 @@ class SimpleIkMethod(Method):
     name = "simple_ik"
     description = "roboplan SimpleIk (C++ damped pseudo-inverse, restarts, time budget)"
     info = MethodInfo(role="peer", rank=130, suites=(EVERY_SUITE,))
-    capabilities = Capabilities.single_pose(position_only=False, joint_limits="constraint")
+    capabilities = Capabilities.single_pose(
+        position_only=False, joint_limits="constraint", continuous=True
+    )
     distributions = ("roboplan-simple-ik", "roboplan-core")
     parameters = {
         "max_iters": Parameter(

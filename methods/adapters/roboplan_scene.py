@@ -8,9 +8,11 @@ lengths in metres (``paper9`` is in mm), the model's limits, and one fixed link 
 frame, named as the frame, at the frame's placement. The robot's own URDF is not used: it
 may hold joints the Pinocchio model has locked (the Panda's fingers), and a scene with
 other joints would solve another problem. The generated tree has the model's joints in the
-model's order (checked when the scene is built), so roboplan's q is the robot's q. A
-revolute joint without limits (``paper9``'s) stays a one-coordinate ``revolute`` joint with
-far limits, and no limit constraint is given to the solvers for such a robot.
+model's order (checked when the scene is built, with as many coordinates), so roboplan's q
+is the robot's q: a URDF ``continuous`` joint is the same (cos, sin) pair in both, roboplan
+being built on Pinocchio too. A revolute joint without limits (``paper9``'s) stays a
+one-coordinate ``revolute`` joint with far limits, and no limit constraint is given to the
+solvers for such a robot.
 
 **FK agreement.** ``tests/methods/test_roboplan.py`` checks the scene's forward kinematics
 (``Scene.forwardKinematics``) against Pinocchio's to 1e-9 m and rad on every built-in robot
@@ -67,7 +69,8 @@ def build_scene(robot: Robot, frames: Sequence[str]) -> RoboplanScene:
     """roboplan's scene of ``robot`` with links for ``frames``.
 
     Raises:
-        SceneMismatchError: the scene's joints are not the robot's, in order.
+        SceneMismatchError: the scene's joints are not the robot's, in order, with the
+            robot's nq coordinates.
         UnsupportedChainError: a joint is not revolute or prismatic of one coordinate.
     """
     from roboplan.core import Scene, loadUrdfSceneDescriptionFromXml
@@ -75,10 +78,11 @@ def build_scene(robot: Robot, frames: Sequence[str]) -> RoboplanScene:
     frames = tuple(dict.fromkeys(frames))
     scene = Scene(robot.name, loadUrdfSceneDescriptionFromXml(robot_urdf(robot, frames)))
     names = tuple(robot.model.names[1:])
-    if tuple(scene.getJointNames()) != names or scene.getCurrentJointPositions().size != len(names):
+    if tuple(scene.getJointNames()) != names or scene.getCurrentJointPositions().size != robot.nq:
         raise SceneMismatchError(
-            f"roboplan's scene of {robot.name!r} has joints {scene.getJointNames()}, "
-            f"not the robot's {list(names)}"
+            f"roboplan's scene of {robot.name!r} has joints {scene.getJointNames()} "
+            f"({scene.getCurrentJointPositions().size} coordinates), not the robot's "
+            f"{list(names)} ({robot.nq})"
         )
     return RoboplanScene(scene, names, frames, robot.mm_per_unit / 1000.0)
 

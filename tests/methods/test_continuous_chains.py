@@ -1,8 +1,8 @@
-"""Continuous joints for the single-frame libraries: a joint whose Pinocchio q is a (cos, sin)
-pair is one angle to the Toolbox, TRAC-IK and pybullet (the Kinova Jaco 2 of
-example-robot-data, loaded from its URDF as a user's robot: three of its six joints are
-continuous). Their kinematics agree with Pinocchio's, the angle maps both ways, and their
-answers are judged by the common evaluator."""
+"""Continuous joints for the peers: a joint whose Pinocchio q is a (cos, sin) pair is one
+angle to the Toolbox, TRAC-IK and pybullet, and the same pair in roboplan's scene (OInK,
+SimpleIk), on the Kinova Jaco 2 of example-robot-data, loaded from its URDF as a user's
+robot (three of its six joints are continuous). Their kinematics agree with Pinocchio's,
+the angle maps both ways, and their answers are judged by the common evaluator."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ import pytracik
 
 from ikbench.bench.run.batch import run
 from ikbench.methods import parse_method_spec
+from ikbench.methods.adapters.roboplan_scene import roboplan_scene
 from ikbench.methods.adapters.rtb_model import rtb_ets
 from ikbench.methods.adapters.serial_chain import serial_chain
 from ikbench.methods.framework.capabilities import capabilities_of
@@ -26,8 +27,8 @@ from ikbench.problems.sampling import random_configuration
 FK_TOL = 1e-9  # m and rad, as for the built-in robots
 TIP = "j2s6s200_end_effector"  # a link of the file: the libraries load the file itself
 TCP = "tcp"  # an added frame: they load a URDF generated from the Pinocchio model
-TAKING = ("rtb_lm", "rtb_nr", "rtb_gn", "tracik", "pybullet")
-REFUSING = ("optik", "oink", "simple_ik")  # their libraries load no continuous joint
+TAKING = ("rtb_lm", "rtb_nr", "rtb_gn", "tracik", "pybullet", "oink", "simple_ik")
+REFUSING = ("optik",)  # optik loads no unbounded joint
 
 
 @pytest.fixture(scope="module")
@@ -108,6 +109,18 @@ def test_pybullet_kinematics_agree_with_pinocchio(kinova: Robot, frame: str) -> 
         np.testing.assert_allclose(rotation, expected.rotation, atol=FK_AGREEMENT, rtol=0)
 
 
+def test_roboplans_scene_takes_the_robots_q_as_it_is(kinova: Robot) -> None:
+    """roboplan's scene is built on Pinocchio too: its q holds each continuous joint as the
+    same (cos, sin) pair, so the robot's q goes in unchanged."""
+    scene = roboplan_scene(kinova, [TIP, TCP])
+    assert scene.scene.getCurrentJointPositions().size == kinova.nq == 9
+    for q in _configurations(kinova):
+        for frame in (TIP, TCP):
+            _assert_same_pose(
+                np.asarray(scene.scene.forwardKinematics(q, frame)), _pose(kinova, frame, q)
+            )
+
+
 def _pose_problems(robot: Robot, count: int = 6) -> list[Problem]:
     """Reachable full poses of the tip from configurations within the limits, q0 another."""
     rules, problems = spring_rules(robot.reach), []
@@ -137,7 +150,7 @@ def test_which_libraries_take_continuous_joints(kinova: Robot) -> None:
         assert "continuous joints" in refusal
 
 
-@pytest.mark.parametrize("spec", ["rtb_nr", "tracik"])
+@pytest.mark.parametrize("spec", ["rtb_nr", "tracik", "oink", "simple_ik"])
 def test_they_solve_poses_and_the_evaluator_decides(kinova: Robot, spec: str) -> None:
     problems = _pose_problems(kinova)
     solves = run(problems, [parse_method_spec(spec)], quiet=True)
