@@ -39,7 +39,6 @@ import numpy as np
 import pandas as pd
 
 from ikbench.bench import schema
-from ikbench.problems.exceptions import IkBenchError
 
 PARAM_PREFIX = "param_"
 # Columns measured by a clock: the only ones that may differ between two runs of a suite.
@@ -289,8 +288,10 @@ CORE_COLUMNS = (
 )
 
 
-class ResultsFileError(IkBenchError, ValueError):
-    """A results file lacks columns a report or a comparison reads (each named)."""
+class ResultsFileError(ValueError):
+    """A results file lacks columns a report or a comparison reads (each named); the
+    command line reports it as its other errors (this module imports nothing of ikbench
+    beyond the schema, so that the report stays independent of the problems)."""
 
 
 def read_checked_results(path: Path | str) -> pd.DataFrame:

@@ -19,6 +19,7 @@ from ikbench.bench.cli import (
     speed,
 )
 from ikbench.bench.cli.options import load_cli_plugins
+from ikbench.bench.results import ResultsFileError
 from ikbench.problems.exceptions import IkBenchError
 
 COMMANDS = (
@@ -52,6 +53,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         load_cli_plugins(args)
         return args.handler(args)
-    except IkBenchError as exc:
+    except (IkBenchError, ResultsFileError) as exc:
         print(f"ikbench: error: {exc}", file=sys.stderr)
         return 2
