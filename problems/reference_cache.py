@@ -31,9 +31,14 @@ from ikbench.problems.reference_solver import (
 CACHE_ENV = "IKBENCH_CACHE"
 
 
+def cache_root() -> Path:
+    """ikbench's cache: ``$IKBENCH_CACHE``, by default the user cache directory."""
+    return Path(os.environ.get(CACHE_ENV) or user_cache_dir("ikbench"))
+
+
 def cache_dir() -> Path:
     """Directory of cached references: ``$IKBENCH_CACHE/references`` or the user cache's."""
-    return Path(os.environ.get(CACHE_ENV) or user_cache_dir("ikbench")) / "references"
+    return cache_root() / "references"
 
 
 def _cache_path(problem: Problem, settings: ReferenceSettings) -> Path:

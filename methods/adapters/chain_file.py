@@ -30,8 +30,6 @@ import weakref
 from dataclasses import dataclass
 from pathlib import Path
 
-from platformdirs import user_cache_dir
-
 from ikbench.methods.adapters.serial_chain import (
     SerialChain,
     generated_urdf,
@@ -39,7 +37,7 @@ from ikbench.methods.adapters.serial_chain import (
     serial_chain,
 )
 from ikbench.problems import Robot
-from ikbench.problems.reference_cache import CACHE_ENV
+from ikbench.problems.reference_cache import cache_root
 
 
 @dataclass(frozen=True)
@@ -68,7 +66,7 @@ _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")  # characters kept out of a file name
 
 def chains_directory() -> Path:
     """Where chain files are kept: ``chains`` of ``$IKBENCH_CACHE`` or of the user cache."""
-    return Path(os.environ.get(CACHE_ENV) or user_cache_dir("ikbench")) / "chains"
+    return cache_root() / "chains"
 
 
 def _remove(path: Path, owner: int) -> None:
