@@ -17,12 +17,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
-from ikbench.methods.adapters.serial_chain import UnsupportedChainError, _numbers, _origin
+from ikbench.methods.adapters.serial_chain import (
+    UnsupportedChainError,
+    _numbers,
+    _origin,
+    urdf_joint_kind,
+)
 from ikbench.problems import Robot
 
-_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 ROOT_LINK = "ikbench_root"
 UNBOUNDED = 1e9  # the limit (rad, m) of a one-coordinate joint without limits
 
@@ -45,26 +48,6 @@ class ModelUrdf:
     floating_base: bool
 
 
-def _kind(model: pin.Model, joint: int) -> tuple[str, tuple[float, ...]]:
-    """URDF type (``revolute``, ``continuous``, ``prismatic``) and axis of a joint."""
-    jmodel = model.joints[joint]
-    name = jmodel.shortname()
-    for prefix, kind in (("JointModelR", "revolute"), ("JointModelP", "prismatic")):
-        if name in (prefix + "X", prefix + "Y", prefix + "Z"):
-            return kind, _AXES[name[-1]]
-    if name in ("JointModelRUBX", "JointModelRUBY", "JointModelRUBZ"):
-        return "continuous", _AXES[name[-1]]
-    if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
-        kind = "revolute" if "Revolute" in name else "prismatic"
-        return kind, tuple(float(a) for a in jmodel.extract().axis)
-    if name == "JointModelRevoluteUnboundedUnaligned":
-        return "continuous", tuple(float(a) for a in jmodel.extract().axis)
-    raise UnsupportedChainError(
-        f"joint {model.names[joint]!r} is a {name}; the URDF generator takes revolute, "
-        "continuous and prismatic joints of one axis (and a free-flyer root)"
-    )
-
-
 def _build(robot: Robot, frames: tuple[str, ...]) -> ModelUrdf:
     model, metres = robot.model, robot.mm_per_unit / 1000.0
     lower, upper = robot.lower_limits, robot.upper_limits
@@ -79,7 +62,7 @@ def _build(robot: Robot, frames: tuple[str, ...]) -> ModelUrdf:
                 raise UnsupportedChainError("a free-flyer root with a placement")
             link[joint] = ROOT_LINK
             continue
-        kind, axis = _kind(model, joint)
+        kind, axis = urdf_joint_kind(model, joint, robot.name)
         joints.append((name, int(idx), int(model.joints[joint].nq)))
         scale = metres if kind == "prismatic" else 1.0
         # a one-coordinate joint without limits keeps one coordinate: a URDF "continuous"

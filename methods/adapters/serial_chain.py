@@ -38,9 +38,6 @@ from ikbench.problems.robot_data import DISTRIBUTION, example_robot_urdf
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
-_CIRCLE_JOINTS = {"JointModelRUBX": "X", "JointModelRUBY": "Y", "JointModelRUBZ": "Z"}
-
-
 class UnsupportedChainError(IkBenchError, ValueError):
     """The chain to a frame has a joint a single-frame library cannot load as one URDF
     joint (only revolute, continuous and prismatic joints of one axis are)."""
@@ -111,25 +108,32 @@ def path_joints(robot: Robot, frame: str) -> list[int]:
     return path[::-1]
 
 
-def _joint_kind(robot: Robot, joint: int) -> tuple[str, tuple[float, float, float]]:
-    """URDF type (``revolute``, ``continuous`` or ``prismatic``) and axis of a chain joint
-    (``continuous``: on the circle, a (cos, sin) pair in q)."""
-    jmodel = robot.model.joints[joint]
+def urdf_joint_kind(
+    model: pin.Model, joint: int, robot_name: str = ""
+) -> tuple[str, tuple[float, float, float]]:
+    """URDF type (``revolute``, ``continuous`` or ``prismatic``) and axis of a joint of
+    ``model`` (``continuous``: on the circle, a (cos, sin) pair in q); the one reading of a
+    Pinocchio joint for every generated URDF (this module's chains, the whole-tree
+    :mod:`~ikbench.methods.adapters.model_urdf`).
+
+    Raises:
+        UnsupportedChainError: the joint is none of these (e.g. spherical, a free flyer).
+    """
+    jmodel = model.joints[joint]
     name = jmodel.shortname()
-    if name in ("JointModelRX", "JointModelRY", "JointModelRZ"):
-        return "revolute", _AXES[name[-1]]
-    if name in _CIRCLE_JOINTS:
-        return "continuous", _AXES[_CIRCLE_JOINTS[name]]
-    if name == "JointModelRevoluteUnboundedUnaligned":
-        return "continuous", tuple(float(a) for a in jmodel.extract().axis)  # type: ignore[return-value]
-    if name in ("JointModelPX", "JointModelPY", "JointModelPZ"):
-        return "prismatic", _AXES[name[-1]]
+    for prefix, kind in (("JointModelR", "revolute"), ("JointModelP", "prismatic")):
+        if name in (prefix + "X", prefix + "Y", prefix + "Z"):
+            return kind, _AXES[name[-1]]
+    if name in ("JointModelRUBX", "JointModelRUBY", "JointModelRUBZ"):
+        return "continuous", _AXES[name[-1]]
+    axis = tuple(float(a) for a in jmodel.extract().axis) if "Unaligned" in name else ()
     if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
-        axis = tuple(float(a) for a in jmodel.extract().axis)
         return ("revolute" if "Revolute" in name else "prismatic"), axis  # type: ignore[return-value]
+    if name == "JointModelRevoluteUnboundedUnaligned":
+        return "continuous", axis  # type: ignore[return-value]
     raise UnsupportedChainError(
-        f"joint {robot.model.names[joint]!r} of {robot.name!r} is a {name}; single-frame "
-        "libraries take revolute, continuous and prismatic joints of one axis"
+        f"joint {model.names[joint]!r}{f' of {robot_name!r}' if robot_name else ''} is a "
+        f"{name}; a generated URDF takes revolute, continuous and prismatic joints of one axis"
     )
 
 
@@ -150,7 +154,7 @@ def generated_urdf(robot: Robot, frame: str) -> tuple[str, str, str]:
     lines = [f'<robot name="{robot.name}">', '  <link name="world"/>']
     parent = "world"
     for joint in path_joints(robot, frame):
-        kind, axis = _joint_kind(robot, joint)
+        kind, axis = urdf_joint_kind(model, joint, robot.name)
         name, idx = model.names[joint], model.joints[joint].idx_q
         scale = metres if kind == "prismatic" else 1.0
         bounded = kind != "continuous" and np.isfinite(lower[idx]) and np.isfinite(upper[idx])
@@ -233,9 +237,9 @@ def serial_chain(robot: Robot, frame: str) -> SerialChain:
     per_robot = _CHAINS.setdefault(robot, {})
     if frame not in per_robot:
         joints = path_joints(robot, frame)
-        continuous = [_joint_kind(robot, joint)[0] == "continuous" for joint in joints]
+        kinds = [urdf_joint_kind(robot.model, j, robot.name)[0] for j in joints]
         q_index = np.array([robot.model.joints[j].idx_q for j in joints], dtype=np.intp)
-        circle = np.flatnonzero(continuous).astype(np.intp)
+        circle = np.flatnonzero([k == "continuous" for k in kinds]).astype(np.intp)
         lower, upper = robot.lower_limits[q_index], robot.upper_limits[q_index]
         lower[circle], upper[circle] = -np.inf, np.inf
         source = _from_source(robot, frame)
