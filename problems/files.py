@@ -60,6 +60,7 @@ class ProblemFileError(ProblemDefinitionError):
         header = f"{len(self.issues)} error(s) in problem file {self.path}"
         ValueError.__init__(self, header + "\n  " + "\n  ".join(lines))
         self.field = self.issues[0].field if self.issues else ""
+        self.message = str(self.args[0])
 
     def __str__(self) -> str:
         return str(self.args[0])
@@ -243,7 +244,7 @@ def _build(spec: ProblemSpec, base: Path, cache: dict) -> Problem:
             targets.append(Target(t.frame, np.array(t.position), rotation, kf, km, t.level, t.name))
         except ProblemDefinitionError as exc:
             field = f"targets[{i}].{exc.field.split('.')[-1]}"
-            faults.append(ProblemDefinitionError(field, _message(exc)))
+            faults.append(ProblemDefinitionError(field, exc.message))
     if faults:
         raise _Faults(faults)
     s = spec.stopping
@@ -263,11 +264,6 @@ def _build(spec: ProblemSpec, base: Path, cache: dict) -> Problem:
         ),
         description=spec.description,
     )
-
-
-def _message(exc: ProblemDefinitionError) -> str:
-    text = str(exc)
-    return text[len(exc.field) + 2 :] if text.startswith(f"{exc.field}: ") else text
 
 
 def _field_of(exc: ProblemDefinitionError) -> str:
@@ -295,9 +291,9 @@ def load_problems(path: str | Path) -> list[Problem]:
         try:
             problems.append(_build(spec, path.parent, cache))
         except _Faults as found:
-            issues += [FileIssue(label, _field_of(exc), _message(exc)) for exc in found.faults]
+            issues += [FileIssue(label, _field_of(exc), exc.message) for exc in found.faults]
         except ProblemDefinitionError as exc:
-            issues.append(FileIssue(label, _field_of(exc), _message(exc)))
+            issues.append(FileIssue(label, _field_of(exc), exc.message))
     if issues:
         raise ProblemFileError(path, issues)
     return problems
