@@ -150,7 +150,12 @@ def test_which_libraries_take_continuous_joints(kinova: Robot) -> None:
         assert "continuous joints" in refusal
 
 
-@pytest.mark.parametrize("spec", ["rtb_nr", "tracik", "oink", "simple_ik"])
+# the wall-clock budgets generous, so that a loaded machine cannot decide what these tests
+# check (the mapping of the joints, not the speed)
+UNHURRIED = ["rtb_nr", "tracik:timeout_ms=2000", "oink", "simple_ik:max_time_ms=2000"]
+
+
+@pytest.mark.parametrize("spec", UNHURRIED)
 def test_they_solve_poses_and_the_evaluator_decides(kinova: Robot, spec: str) -> None:
     problems = _pose_problems(kinova)
     solves = run(problems, [parse_method_spec(spec)], quiet=True)
