@@ -127,26 +127,27 @@ def test_every_shipped_reference_is_attained_by_its_configuration(default_proble
 
 
 @pytest.mark.slow
-def test_the_shipped_references_are_attained_and_no_fresh_solve_beats_them(default_problems):
-    """Each shipped reference is attained by its shipped configuration (the evaluator's
-    energies: the same on any CPU), and a fresh solve here finds nothing lexicographically
-    better (else the data are stale: ``make reference``). A fresh solve may end in a worse
-    local optimum on another CPU, where BLAS rounds differently and SciPy's multi-start
-    lands elsewhere (on an AMD EPYC Zen 4 with AVX-512, level 2 of ``multilevel/ur5/000``
-    came out 0.2017 against the shipped 0.1795, levels 0 and 1 the same): that leaves the
-    shipped upper bound valid, and the levels below such a level are not compared."""
+def test_a_fresh_solve_of_the_shipped_references_is_attained_and_keeps_their_known_levels(
+    default_problems,
+):
+    """A fresh SciPy solve of a sample of the shipped problems, on this CPU: its references
+    are attained by its own configuration, the levels known by construction keep their
+    value, and it leaves unknown the same levels as the shipped data. Its solved levels are
+    not compared with the shipped ones: the multi-start is chaotic, and where BLAS rounds
+    differently it lands in another local optimum, better or worse (on an AMD EPYC Zen 4
+    with AVX-512, level 2 of ``multilevel/ur5/000`` came out 0.2017 against the shipped
+    0.1795, built on an AMD EPYC without it). Stale data are caught by the content hash and
+    the settings tag (``test_every_default_problem_needing_a_reference_is_shipped``), the
+    shipped values by ``test_every_shipped_reference_is_attained_by_its_configuration``."""
     for problem in _sample(default_problems):
         shipped = reference_for(problem, use_cache=False)
-        _assert_attained(problem, shipped)
         fresh = reference_for(problem, use_cache=False, use_shipped=False)
+        _assert_attained(problem, fresh)
+        known = problem.reference_level_energy or (None,) * problem.n_levels
         for level, (a, b) in enumerate(zip(shipped.level_energy, fresh.level_energy, strict=True)):
             assert (a is None) == (b is None), (problem.id, level)
-            if a is None:
-                break
-            tolerance = 2 * level_slack(problem, level, a) + 1e-6 * abs(a)
-            assert b >= a - tolerance, ("a fresh solve beats the shipped data", problem.id, level)
-            if b > a + tolerance:  # another local optimum: the lower levels follow from it
-                break
+            if known[level] is not None and a is not None:
+                assert a == b == known[level], (problem.id, level)
 
 
 def test_a_data_file_of_another_format_is_refused_with_its_path(tmp_path):
