@@ -543,17 +543,19 @@ def test_the_store_syncs_in_the_background_and_once_more_on_close(
 
     from ikbench.bench.run import store as store_module
 
-    release, synced = threading.Event(), []
+    release, entered, synced = threading.Event(), threading.Event(), []
 
     def slow_fsync(descriptor: int) -> None:  # a disk that takes its time
         synced.append(threading.current_thread().name)
         if threading.current_thread() is not threading.main_thread():
+            entered.set()
             assert release.wait(timeout=30)
 
     with ResultStore(tmp_path, sync_interval_s=0.0) as store:
         monkeypatch.setattr(store_module.os, "fsync", slow_fsync)
         try:
             store.append({"a": 1})  # returns while its fsync waits for the disk
+            assert entered.wait(timeout=30)  # the thread may start late on a loaded machine
             store.append({"a": 2})  # none started: one is under way
             assert synced == ["ikbench-store-fsync"]
             assert [row["a"] for row in read_rows(tmp_path / STORE_NAME)] == [1, 2]  # flushed
