@@ -237,11 +237,11 @@ class Parameter:
         low, high = self.minimum, self.maximum
         too_low = low is not None and (value <= low if self.exclusive_minimum else value < low)
         if not math.isfinite(value) or too_low or (high is not None and value > high):
-            bound = "(" if self.exclusive_minimum else "["
-            interval = (
-                f"{bound}{'-inf' if low is None else low}, {'inf' if high is None else high}]"
-            )
-            raise MethodParameterError(f"method {method!r}: {key}={value!r} is not in {interval}")
+            lower = "(-inf" if low is None else f"{'(' if self.exclusive_minimum else '['}{low}"
+            interval = f"{lower}, {'inf)' if high is None else f'{high}]'}"
+            finite = "a finite number " if not math.isfinite(value) else ""
+            message = f"method {method!r}: {key}={value!r} is not {finite}in {interval}"
+            raise MethodParameterError(message)
 
 
 @runtime_checkable

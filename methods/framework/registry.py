@@ -313,6 +313,11 @@ def parse_method_spec(spec: str) -> MethodVariant:
                 f"{spec!r}: method {name!r} has no parameter {key!r}; "
                 f"declared: {', '.join(defaults) or 'none'}"
             )
+        if key in overrides:  # the last one would win silently: a typo, or two variants
+            raise MethodParameterError(
+                f"{spec!r}: parameter {key!r} is given twice (one variant per spec: "
+                f"give --method again for another value)"
+            )
         try:
             overrides[key] = _parse_value(text.strip(), defaults[key])
         except ValueError as exc:

@@ -15,7 +15,7 @@ validated problem per call (the same answer ``method.solve(problem)`` gives).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -151,9 +151,11 @@ class Solver:
         return checked
 
     def _poses(self, targets: Sequence[TargetPose]) -> tuple[list, list]:
-        if isinstance(targets, str | bytes) or not hasattr(targets, "__len__"):
+        if isinstance(targets, str | bytes | Mapping) or not hasattr(targets, "__len__"):
             raise ProblemDefinitionError(
-                "targets", f"must be a list of poses (one per frame), got {type(targets).__name__}"
+                "targets",
+                f"must be a list of poses (one per frame, in the order of the frames "
+                f"{[t.frame for t in self.problem.targets]}), got {type(targets).__name__}",
             )
         if len(targets) != len(self._oriented):
             raise ProblemDefinitionError(
@@ -237,6 +239,21 @@ def _checked_cap(max_iter: Any) -> int:
     return int(max_iter)
 
 
+def _per_frame(name: str, values: Any, default: Any, frames: list[str]) -> list[Any]:
+    """``values`` (one per frame; None: ``default`` for each) as a list, or the
+    :class:`ProblemDefinitionError` naming ``name``: a text or a mapping is not a list."""
+    if values is None:
+        return [default] * len(frames)
+    if isinstance(values, str | bytes | Mapping) or not hasattr(values, "__len__"):
+        message = f"must be a list with one entry per frame, got {values!r}"
+        raise ProblemDefinitionError(name, message)
+    values = list(values)
+    if len(values) != len(frames):
+        message = f"needs one entry per frame ({len(frames)}), got {len(values)}"
+        raise ProblemDefinitionError(name, message)
+    return values
+
+
 def prepare(
     method: str,
     robot: Robot | str,
@@ -281,13 +298,15 @@ def prepare(
     if isinstance(frames, str):
         raise ProblemDefinitionError("frames", f"must be a list of frame names, got {frames!r}")
     frames = list(frames)
-    levels = [0] * len(frames) if levels is None else list(levels)
-    position_only = [False] * len(frames) if position_only is None else list(position_only)
-    for name, values in (("levels", levels), ("position_only", position_only)):
-        if len(values) != len(frames):
-            raise ProblemDefinitionError(
-                name, f"needs one entry per frame ({len(frames)}), got {len(values)}"
-            )
+    levels = _per_frame("levels", levels, 0, frames)
+    position_only = _per_frame("position_only", position_only, False, frames)
+    for i, level in enumerate(levels):
+        if isinstance(level, bool) or not isinstance(level, int | np.integer) or level < 0:
+            message = f"must be an integer >= 0 (0 = highest), got {level!r}"
+            raise ProblemDefinitionError(f"levels[{i}]", message)
+    for i, only in enumerate(position_only):
+        if not isinstance(only, bool | np.bool_):
+            raise ProblemDefinitionError(f"position_only[{i}]", f"must be a bool, got {only!r}")
     rules = spring_rules(robot.reach)
     targets = tuple(
         Target(
@@ -296,7 +315,7 @@ def prepare(
             rotation=None if only else np.eye(3),
             kf=rules.kf,
             km=0.0 if only else rules.km,
-            level=int(level),
+            level=int(level),  # an integer (checked above): numpy's as Python's
         )
         for frame, level, only in zip(frames, levels, position_only, strict=True)
     )

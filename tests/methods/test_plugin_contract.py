@@ -171,6 +171,22 @@ def test_a_word_where_a_number_is_declared_is_refused_naming_the_parameter(spec,
         parse_method_spec(spec)
 
 
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        ("dls_nullspace:gain=1e400", r"gain=inf is not a finite number in \(0.0, inf\)"),
+        ("dls_nullspace:gain=nan", r"gain=nan is not a finite number in \(0.0, inf\)"),
+        ("dls_nullspace:gain=0", r"gain=0.0 is not in \(0.0, inf\)"),
+        ("multiplier:alpha=0.4,alpha=0.5", r"parameter 'alpha' is given twice"),
+    ],
+)
+def test_a_value_outside_its_range_or_given_twice_is_refused_saying_so(spec, message):
+    from ikbench.methods import MethodParameterError, parse_method_spec
+
+    with pytest.raises(MethodParameterError, match=message):
+        parse_method_spec(spec)
+
+
 def test_declared_words_are_taken_besides_numbers():
     from ikbench.methods import parse_method_spec
 

@@ -164,3 +164,41 @@ def test_a_robot_or_frames_of_the_wrong_kind_are_named(kwargs, field: str) -> No
     arguments = {"method": "spring_zeta", "robot": "panda", "frames": ["panda_hand_tcp"]}
     with pytest.raises(ProblemDefinitionError, match=field):
         ikbench.prepare(**{**arguments, **kwargs})
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"levels": [0.5]}, r"levels\[0\]: must be an integer >= 0"),  # was truncated to 0
+        ({"levels": ["1"]}, r"levels\[0\]: must be an integer >= 0"),
+        ({"levels": [True]}, r"levels\[0\]: must be an integer >= 0"),
+        ({"levels": [-1]}, r"levels\[0\]: must be an integer >= 0"),
+        ({"levels": "0"}, "levels: must be a list with one entry per frame"),
+        ({"position_only": ["no"]}, r"position_only\[0\]: must be a bool"),  # was truthy
+        ({"position_only": [1]}, r"position_only\[0\]: must be a bool"),
+        ({"position_only": "yes"}, "position_only: must be a list with one entry per frame"),
+        ({"position_only": {"panda_hand_tcp": True}}, "position_only: must be a list"),
+    ],
+)
+def test_levels_and_position_only_are_checked_entry_by_entry(kwargs, field: str) -> None:
+    with pytest.raises(ProblemDefinitionError, match=field):
+        ikbench.prepare("spring_zeta", "panda", frames=["panda_hand_tcp"], **kwargs)
+
+
+def test_numpy_levels_and_flags_are_taken_as_python_ones() -> None:
+    solver = ikbench.prepare(
+        "spring_zeta",
+        "panda",
+        frames=["panda_hand_tcp", "panda_link4"],
+        levels=np.array([0, 1]),
+        position_only=np.array([False, True]),
+    )
+    assert [t.level for t in solver.problem.targets] == [0, 1]
+    assert [t.rotation is None for t in solver.problem.targets] == [False, True]
+
+
+def test_poses_given_as_a_mapping_are_refused_with_the_frame_order() -> None:
+    solver = ikbench.prepare("spring_zeta", "panda", frames=["panda_hand_tcp"])
+    q0 = solver.problem.q0
+    with pytest.raises(ProblemDefinitionError, match=r"targets: .*\['panda_hand_tcp'\].*dict"):
+        solver.solve({"panda_hand_tcp": (np.zeros(3), np.eye(3))}, q0)  # type: ignore[arg-type]
