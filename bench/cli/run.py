@@ -144,7 +144,8 @@ def attempts(args: argparse.Namespace) -> Attempts:
     budget, restarts = getattr(args, "budget_ms", None), getattr(args, "restarts", 0)
     repeat = getattr(args, "repeat", None)
     if budget is not None and not (budget > 0 and math.isfinite(budget)):
-        raise IkBenchError(f"--budget-ms must be a positive number of milliseconds, got {budget}")
+        message = f"--budget-ms must be a positive, finite number of milliseconds, got {budget}"
+        raise IkBenchError(message)
     if restarts < 0:
         raise IkBenchError(f"--restarts must be >= 0, got {restarts}")
     if repeat is not None and repeat < 1:

@@ -445,7 +445,7 @@ def make_executor(
         raise ExecutorError(f"--workers must be >= 1, got {workers}")
     if time_limit_s is not None and not (np.isfinite(time_limit_s) and time_limit_s > 0):
         raise ExecutorError(
-            f"--time-limit must be a positive number of seconds, got {time_limit_s}"
+            f"--time-limit must be a positive, finite number of seconds, got {time_limit_s}"
         )
     setup = WorkerSetup.from_parent(plugins)
     if dask is not None:
