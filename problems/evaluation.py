@@ -25,10 +25,9 @@ import numpy as np
 from ikbench.problems.compiled import jit
 from ikbench.problems.kinematics import TaskStack
 from ikbench.problems.problem import Problem
-from ikbench.problems.robot import Robot
+from ikbench.problems.robot import LIMIT_TOLERANCE, Robot
 from ikbench.problems.structure_memo import LastStructure
 
-LIMIT_TOLERANCE = 1e-6  # rad or length unit: a configuration further outside is not a solution
 EVALUATORS_PER_ROBOT = 64  # prepared structures kept per robot (least recently used dropped)
 
 

@@ -89,6 +89,8 @@ class Problem:
                 "is not a configuration of the robot: the (cos, sin) pair of a continuous joint "
                 "and the quaternion of a free flyer must have unit norm",
             )
+        if fault := self.robot.limit_fault(q0):
+            raise ProblemDefinitionError(f"{where}: q0", fault)
         q0 = q0.copy()
         q0.setflags(write=False)
         object.__setattr__(self, "q0", q0)

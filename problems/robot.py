@@ -44,6 +44,9 @@ class ExtraFrame:
     rotation: tuple[tuple[float, ...], ...] | None = None
 
 
+LIMIT_TOLERANCE = 1e-6  # rad or length unit: a configuration further outside is not a solution
+
+
 @dataclass(frozen=True)
 class JointBounds:
     """The bounded one-coordinate joints (revolute, prismatic) of a robot.
@@ -220,6 +223,29 @@ class Robot(PickledOnce):
             for name, lower, upper in zip(b.names, b.lower, b.upper, strict=True)
             if _is_revolute(self.model.joints[self.model.getJointId(name)])
             and upper - lower >= 2 * math.pi
+        )
+
+    def limit_fault(self, q: np.ndarray, tol: float = LIMIT_TOLERANCE) -> str:
+        """What of ``q`` (a configuration, shape (nq,)) lies outside the joint limits, or ""
+        when nothing does: the first joint beyond its limits by more than ``tol`` (rad or
+        length unit), its entry, value and limits, and how many joints are; a wrapping
+        joint's angle is taken modulo 2 pi into its range first, as the evaluator takes it
+        (:func:`~ikbench.problems.evaluation.limit_violation`)."""
+        b = self.bounds
+        if not b.names:
+            return ""
+        x = np.asarray(q, dtype=float)[b.q_index]
+        if b.wrap.any():
+            x[b.wrap] = b.lower[b.wrap] + np.mod(x[b.wrap] - b.lower[b.wrap], 2 * math.pi)
+        outside = np.flatnonzero((x < b.lower - tol) | (x > b.upper + tol))
+        if not outside.size:
+            return ""
+        i = int(outside[0])
+        more = f" (and {outside.size - 1} more joint(s))" if outside.size > 1 else ""
+        return (
+            f"entry {int(b.q_index[i])} (joint {b.names[i]!r}) = {float(q[b.q_index[i]]):.6g} is "
+            f"outside its limits [{b.lower[i]:.6g}, {b.upper[i]:.6g}]{more}; a start must be "
+            "within the limits, which the evaluator holds every answer to"
         )
 
     @property

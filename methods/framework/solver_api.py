@@ -28,6 +28,7 @@ from ikbench.methods.framework.prepared import prepare_solver
 from ikbench.methods.framework.registry import get_method_class, parse_method_spec
 from ikbench.problems import Problem, Result, Robot, StoppingRule, Target, get_robot, spring_rules
 from ikbench.problems.exceptions import IkBenchError, ProblemDefinitionError
+from ikbench.problems.sampling import mid_configuration
 from ikbench.problems.target import all_finite, rotation_fault
 
 # A target of a query: a position (3,), or (position, rotation 3 x 3 or None).
@@ -48,7 +49,8 @@ class Solver:
 
     Attributes:
         problem: The problem the solver was prepared from (its structure; target poses at
-            the origin, q0 the neutral configuration).
+            the origin, q0 the neutral configuration, or the middle of every joint's range
+            where the neutral one is outside the limits).
         prepared: The method's prepared solver (``solve(problem)`` of the harness).
     """
 
@@ -96,6 +98,8 @@ class Solver:
             raise ProblemDefinitionError(
                 "q0", "must be a configuration (each (cos, sin) pair and quaternion of unit norm)"
             )
+        if fault := self.problem.robot.limit_fault(q):
+            raise ProblemDefinitionError("q0", fault)
         cap = self.problem.max_iter if max_iter is None else _checked_cap(max_iter)
         return positions, rotations, q, cap
 
@@ -319,11 +323,14 @@ def prepare(
         )
         for frame, level, only in zip(frames, levels, position_only, strict=True)
     )
+    q0 = np.asarray(pin.neutral(robot.model), dtype=float)
+    if robot.limit_fault(q0):  # a URDF's zero outside a joint's range (iCub's elbows)
+        q0 = mid_configuration(robot)
     problem = Problem(
         id=f"prepared/{robot.name}",
         robot=robot,
         targets=targets,
-        q0=np.asarray(pin.neutral(robot.model), dtype=float),
+        q0=q0,
         stopping=stopping,  # type: ignore[arg-type]  # None: the Problem's default
         max_iter=max_iter,
         damping=damping,  # type: ignore[arg-type]  # None: Eq. 38

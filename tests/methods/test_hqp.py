@@ -14,6 +14,7 @@ from ikbench.bench.run.solve import solve_job
 from ikbench.methods.framework.registry import parse_method_spec
 from ikbench.problems import (
     Problem,
+    ProblemDefinitionError,
     Status,
     StoppingRule,
     Target,
@@ -61,16 +62,18 @@ def test_unreachable_g1_problem_ends_without_error() -> None:
     assert solve.result.info["qp_fallbacks"] <= solve.result.info["qp_solves"]
 
 
-def test_q0_beyond_limits_by_more_than_max_step_is_feasible() -> None:
-    """The limits box clipped into the max_step box is never empty: from q0 = 0.9 rad
-    (0.3 rad past the limit, max_step 0.1 rad) the first steps are -0.1 rad per joint."""
-    problem = conflicting_limited_problem(0.9)
+def test_a_configuration_beyond_limits_by_more_than_max_step_has_a_feasible_step() -> None:
+    """The limits box clipped into the max_step box is never empty: at q = 0.9 rad (0.3 rad
+    past the limit, max_step 0.1 rad) the step bounds are -0.1 rad per joint. (A problem
+    cannot start there: its q0 must be within the limits.)"""
+    problem = conflicting_limited_problem(0.5)
+    with pytest.raises(ProblemDefinitionError, match=r"q0: entry 0 .* outside its limits"):
+        conflicting_limited_problem(0.9)
     solve = solve_job(Job(problem, parse_method_spec("hqp:max_step=0.1")))
     assert solve.row["status"] != Status.ERROR, solve.row["message"]
-    assert solve.result.info["qp_fallbacks"] == 0
     assert evaluate(problem, solve.result.q).limit_violation == 0.0
     step = hqp_module.HqpStep(problem, TaskStack(problem), _params(max_step=0.1))
-    lo, up = step.bounds(problem.q0)
+    lo, up = step.bounds(np.full(problem.robot.nq, 0.9))
     np.testing.assert_array_equal(lo, -0.1)
     np.testing.assert_array_equal(up, -0.1)
 

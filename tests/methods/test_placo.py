@@ -29,7 +29,7 @@ from ikbench.problems import (
     get_robot,
     paper_problems,
 )
-from ikbench.problems.sampling import random_configuration
+from ikbench.problems.sampling import mid_configuration, random_configuration
 
 FK_TOL = 1e-9  # m and rad
 needs_env = pytest.mark.skipif(
@@ -51,7 +51,7 @@ def _structure_problem(robot_name: str, frames: list[str]) -> Problem:
         id=f"fk/{robot_name}",
         robot=robot,
         targets=targets,
-        q0=pin.neutral(robot.model),
+        q0=mid_configuration(robot),  # within the limits (the Panda's zero is not)
         stopping=StoppingRule(energy_tol=0.1),
         max_iter=10,
     )

@@ -202,3 +202,13 @@ def test_poses_given_as_a_mapping_are_refused_with_the_frame_order() -> None:
     q0 = solver.problem.q0
     with pytest.raises(ProblemDefinitionError, match=r"targets: .*\['panda_hand_tcp'\].*dict"):
         solver.solve({"panda_hand_tcp": (np.zeros(3), np.eye(3))}, q0)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("spec", ["spring_zeta", "mink"])
+def test_a_q0_outside_the_joint_limits_is_refused_for_every_method(spec: str) -> None:
+    solver = ikbench.prepare(spec, "panda", frames=["panda_hand_tcp"])  # its zero is outside
+    q0 = np.array(solver.problem.q0)
+    assert not solver.problem.robot.limit_fault(q0)  # prepared from within the limits
+    q0[1] = -3.0
+    with pytest.raises(ProblemDefinitionError, match=r"q0: entry 1 \(joint 'panda_joint2'\)"):
+        solver.solve([(np.array([0.4, 0.1, 0.5]), np.eye(3))], q0)

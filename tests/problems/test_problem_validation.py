@@ -13,11 +13,13 @@ from ikbench.problems import (
     StoppingRule,
     Target,
     UnknownFrameError,
+    build_suite,
     evaluate,
     get_robot,
     paper_problems,
     spring_rules,
 )
+from ikbench.problems.sampling import mid_configuration
 
 
 @pytest.fixture
@@ -138,7 +140,7 @@ def test_defaults_come_from_the_robot_not_from_the_papers_millimetres() -> None:
     robot = get_robot("panda")
     tcp = Target("panda_hand_tcp", [0.5, 0.2, 0.4], np.eye(3), kf=1.0, km=1.0, level=0)
     elbow = Target("panda_link4", [0.3, 0.0, 0.6], None, kf=1.0, km=0.0, level=1)
-    problem = Problem("mine/panda", robot, (tcp, elbow), np.zeros(robot.nq))
+    problem = Problem("mine/panda", robot, (tcp, elbow), mid_configuration(robot))
     assert problem.stopping == StoppingRule(
         position_tol=1e-4, orientation_tol_deg=0.01, levels=(0, 1)
     )
@@ -146,3 +148,28 @@ def test_defaults_come_from_the_robot_not_from_the_papers_millimetres() -> None:
     assert not evaluate(problem, problem.q0).converged
     with pytest.raises(ProblemDefinitionError, match="at least one tolerance"):
         StoppingRule()
+
+
+def test_a_start_outside_the_joint_limits_is_refused_naming_the_joint() -> None:
+    # the Panda's zero is outside joint 4's range [-3.07, -0.07] rad: methods met it
+    # differently (clamped after a step, pink raised, TRAC-IK left other joints there and
+    # the evaluator then refused every answer), so no method is asked to start there
+    robot = get_robot("panda")
+    tcp = Target("panda_hand_tcp", [0.5, 0.2, 0.4], np.eye(3), kf=1.0, km=1.0, level=0)
+    with pytest.raises(
+        ProblemDefinitionError, match=r"q0: entry 3 \(joint 'panda_joint4'\) = 0 is outside"
+    ):
+        Problem("mine/panda", robot, (tcp,), np.zeros(robot.nq))
+    q0 = mid_configuration(robot)
+    q0[3] = robot.upper_limits[3] + 5e-7  # within the evaluator's tolerance
+    assert Problem("mine/panda", robot, (tcp,), q0).q0[3] == q0[3]
+    q0[[1, 3]] = 5.0  # two joints out: the first named, the count given
+    with pytest.raises(ProblemDefinitionError, match=r"entry 1 .*\(and 1 more joint\(s\)\)"):
+        Problem("mine/panda", robot, (tcp,), q0)
+
+
+def test_a_wrapping_joints_start_is_taken_modulo_a_full_turn() -> None:
+    problem = build_suite("pose", 1, robots=["ur5"])[0]  # the UR5's joints wrap
+    q0 = np.array(problem.q0)
+    q0[0] += 4 * np.pi
+    assert dataclasses.replace(problem, q0=q0).q0[0] == q0[0]  # the same posture: taken

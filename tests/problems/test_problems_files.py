@@ -265,3 +265,14 @@ def test_a_file_error_survives_pickling_for_worker_processes(tmp_path):
         info.value.field,
         info.value.issues,
     )
+
+
+def test_a_start_outside_the_joint_limits_is_named_in_the_file(tmp_path):
+    path = dump_problems(build_suite("pose", 1, 0, ("panda",)), tmp_path / "panda.yaml")
+    document = yaml.safe_load(path.read_text())
+    document["problems"][0]["q0"][3] = 0.0  # the Panda's joint 4 lies in [-3.07, -0.07]
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(ProblemFileError) as info:
+        load_problems(path)
+    assert [issue.field for issue in info.value.issues] == ["q0"]
+    assert "entry 3 (joint 'panda_joint4') = 0 is outside its limits" in str(info.value)
