@@ -162,25 +162,15 @@ def test_a_plugin_importing_the_old_top_level_packages_is_told_where_they_went(
         ("tracik:eps=fast", r"eps='fast' is not a number"),
         ("spring_zeta:zeta0=abc", r"zeta0='abc' is not a number"),
         ("rtb_lm:k=x", r"k='x' is not a number \(nor 'measured'\)"),
-    ],
-)
-def test_a_word_where_a_number_is_declared_is_refused_naming_the_parameter(spec, message):
-    from ikbench.methods import MethodParameterError, parse_method_spec
-
-    with pytest.raises(MethodParameterError, match=message):
-        parse_method_spec(spec)
-
-
-@pytest.mark.parametrize(
-    ("spec", "message"),
-    [
         ("dls_nullspace:gain=1e400", r"gain=inf is not a finite number in \(0.0, inf\)"),
         ("dls_nullspace:gain=nan", r"gain=nan is not a finite number in \(0.0, inf\)"),
         ("dls_nullspace:gain=0", r"gain=0.0 is not in \(0.0, inf\)"),
         ("multiplier:alpha=0.4,alpha=0.5", r"parameter 'alpha' is given twice"),
     ],
 )
-def test_a_value_outside_its_range_or_given_twice_is_refused_saying_so(spec, message):
+def test_a_bad_parameter_value_is_refused_saying_what_is_wrong(spec, message):
+    """A word where a number is declared, a value outside its range (or not finite), and
+    a parameter given twice in one spec (the last would win without a word)."""
     from ikbench.methods import MethodParameterError, parse_method_spec
 
     with pytest.raises(MethodParameterError, match=message):
