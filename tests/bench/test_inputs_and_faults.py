@@ -46,6 +46,8 @@ def _paper_file(path: Path, **changes: object) -> Path:
         (["--suite", "paper", "--out", "/proc/ikbench"], "--out /proc/ikbench: cannot write"),
         (["--suite", "paper", "--method", "nope"], "unknown method 'nope'"),
         (["--suite", "paper", "--retry-errors"], "--retry-errors needs --resume"),
+        (["--suite", "paper", "--budget-ms", "inf"], "--budget-ms must be a positive, finite"),
+        (["--suite", "paper", "--time-limit", "inf"], "--time-limit must be a positive, finite"),
     ],
 )
 def test_bad_arguments_are_one_line_and_exit_2_before_any_work(
