@@ -227,6 +227,21 @@ def render_page(title: str, subtitle: str, sections: list[Section], source: str)
     )
 
 
+def with_family_labels(results: pd.DataFrame) -> pd.DataFrame:
+    """``results`` with every row whose family is empty (a problem file's problem that names
+    none) labelled by its suite (``file:NAME``), so that the per-family tables name it; the
+    frame itself when no family is empty."""
+    if "family" not in results.columns or "suite" not in results.columns:
+        return results
+    family = results["family"]
+    unnamed = family.isna() | (family.astype(str).str.strip() == "")
+    if not unnamed.any():
+        return results
+    labelled = results.copy()
+    labelled.loc[unnamed, "family"] = labelled.loc[unnamed, "suite"].astype(str)
+    return labelled
+
+
 def render_report(
     results: pd.DataFrame,
     metadata: dict[str, Any] | None = None,
@@ -237,6 +252,7 @@ def render_report(
     the style run.json declares for it (``metadata``; :mod:`ikbench.bench.report.styles`)."""
     date = (metadata or {}).get("date_utc", "date unknown")
     subtitle = f"{len(results)} solves from {source}; run of {date}"
+    results = with_family_labels(results)
     results = attach_method_kinds(attach_declared_styles(results, metadata), metadata)
     sections = build_sections(results, metadata, source, workers)
     return render_page(REPORT_TITLE, subtitle, sections, source)
@@ -251,6 +267,7 @@ def write_report(
 ) -> tuple[Path, Path]:
     """Write ``summary.csv`` and ``report.html`` into ``out_dir``; returns both paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    results = with_family_labels(results)
     summary = write_summary(results, out_dir)
     html = out_dir / "report.html"
     html.write_text(render_report(results, metadata, source, workers), encoding="utf-8")

@@ -310,3 +310,20 @@ def test_a_family_the_native_method_cannot_take_has_no_row_but_a_note():
     table, _, _ = native_qp_table(attach_method_kinds(both, {"method_kinds": KINDS}))
     assert list(table["problems"]) == ["fam"]  # one family with a pair: no pooled row either
     assert table.attrs["unpaired"] == ["whole-body"]
+
+
+def test_a_problem_files_problems_without_a_family_are_named_by_their_suite():
+    from ikbench.bench.report.page import with_family_labels
+
+    rows = _rows(
+        {"a": [True] * N, "b": [i < 20 for i in range(N)]}, {"a": [1e-3] * N, "b": [2e-3] * N}
+    )
+    rows["suite"] = "file:mine.yaml"
+    rows.loc[rows.index[: len(rows) // 2], "family"] = ""  # empty in the file's rows ...
+    rows.loc[rows.index[len(rows) // 2 :], "family"] = np.nan  # ... or NaN once read back
+    labelled = with_family_labels(rows)
+    assert set(labelled["family"]) == {"file:mine.yaml"}
+    assert set(rows["family"].fillna("NaN")) == {"", "NaN"}  # the frame given is unchanged
+    assert verdict_table(labelled).iloc[0]["family"] == "file:mine.yaml"
+    named = rows.assign(family="fam")
+    assert with_family_labels(named) is named  # nothing to label: the same frame
