@@ -228,17 +228,19 @@ def render_page(title: str, subtitle: str, sections: list[Section], source: str)
 
 
 def with_family_labels(results: pd.DataFrame) -> pd.DataFrame:
-    """``results`` with every row whose family is empty (a problem file's problem that names
-    none) labelled by its suite (``file:NAME``), so that the per-family tables name it; the
-    frame itself when no family is empty."""
-    if "family" not in results.columns or "suite" not in results.columns:
+    """``results`` with every empty family (a problem file's problem that names none)
+    written as :data:`~ikbench.bench.report.family_sections.NO_FAMILY`, as the per-family
+    sections already name it, so that every table of the report does (the verdict showed an
+    empty cell); the frame itself when no family is empty."""
+    if "family" not in results.columns:
         return results
     family = results["family"]
     unnamed = family.isna() | (family.astype(str).str.strip() == "")
     if not unnamed.any():
         return results
     labelled = results.copy()
-    labelled.loc[unnamed, "family"] = labelled.loc[unnamed, "suite"].astype(str)
+    labelled["family"] = labelled["family"].astype(object)
+    labelled.loc[unnamed, "family"] = family_sections.NO_FAMILY
     return labelled
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -99,6 +100,9 @@ def test_problems_without_a_family_stay_in_summary_and_page(tmp_path):
     assert summary["solves"].sum() == len(mixed)
     html = (tmp_path / "report.html").read_text()
     assert "Family: paper" in html and "Family: (no family)" in html
+    start = html.index('id="verdict"')
+    verdict = html[start : html.index("</section>", start)]
+    assert re.search(r"<td[^>]*>\(no family\)</td>", verdict)  # its table names them too
 
 
 def test_a_failed_report_is_a_non_zero_exit_and_keeps_the_results(tmp_path, monkeypatch, capsys):

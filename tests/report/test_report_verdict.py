@@ -312,18 +312,18 @@ def test_a_family_the_native_method_cannot_take_has_no_row_but_a_note():
     assert table.attrs["unpaired"] == ["whole-body"]
 
 
-def test_a_problem_files_problems_without_a_family_are_named_by_their_suite():
+def test_problems_without_a_family_are_named_so_in_the_verdict_too():
+    from ikbench.bench.report.family_sections import NO_FAMILY
     from ikbench.bench.report.page import with_family_labels
 
     rows = _rows(
         {"a": [True] * N, "b": [i < 20 for i in range(N)]}, {"a": [1e-3] * N, "b": [2e-3] * N}
     )
-    rows["suite"] = "file:mine.yaml"
     rows.loc[rows.index[: len(rows) // 2], "family"] = ""  # empty in the file's rows ...
     rows.loc[rows.index[len(rows) // 2 :], "family"] = np.nan  # ... or NaN once read back
     labelled = with_family_labels(rows)
-    assert set(labelled["family"]) == {"file:mine.yaml"}
+    assert set(labelled["family"]) == {NO_FAMILY} == {"(no family)"}
     assert set(rows["family"].fillna("NaN")) == {"", "NaN"}  # the frame given is unchanged
-    assert verdict_table(labelled).iloc[0]["family"] == "file:mine.yaml"
+    assert verdict_table(labelled).iloc[0]["family"] == NO_FAMILY  # was an empty cell
     named = rows.assign(family="fam")
     assert with_family_labels(named) is named  # nothing to label: the same frame
