@@ -18,19 +18,22 @@ from ikbench.bench.report.profiles import (
     tau_grid,
 )
 from ikbench.bench.report.styles import method_styles
-from ikbench.bench.report.summary import SGM_SHIFT_S, coverage_matrix, summary_table
+from ikbench.bench.report.summary import (
+    SGM_SHIFT_S,
+    coverage_matrix,
+    summary_table,
+    with_family_labels,
+)
 
 CONFLICT_FAMILY = "conflict"
 GAP_LEVEL = 1  # the second priority level (the paper's V2)
 
 
-NO_FAMILY = "(no family)"
-
-
 def _by_family(rows: pd.DataFrame):
-    """(family, rows) per family in first-seen order; problems without one under NO_FAMILY."""
-    for family, group in rows.groupby("family", sort=False, dropna=False):
-        yield (family if isinstance(family, str) and family else NO_FAMILY), group
+    """(family, rows) per family in first-seen order; problems without one under
+    :data:`~ikbench.bench.report.summary.NO_FAMILY` (:func:`with_family_labels`)."""
+    for family, group in with_family_labels(rows).groupby("family", sort=False):
+        yield str(family), group
 
 
 def _labels(rows: pd.DataFrame) -> list[str]:

@@ -20,7 +20,7 @@ from ikbench.bench.report import (
 from ikbench.bench.report.blocks import Section, SectionSpec, note_block, table_block
 from ikbench.bench.report.method_kinds import METHOD_KINDS, attach_method_kinds
 from ikbench.bench.report.styles import METHOD_STYLES, attach_declared_styles
-from ikbench.bench.report.summary import write_summary
+from ikbench.bench.report.summary import with_family_labels, write_summary
 from ikbench.bench.results import (
     ENV_COLUMN,
     environment_id,
@@ -225,23 +225,6 @@ def render_page(title: str, subtitle: str, sections: list[Section], source: str)
     return environment.get_template(TEMPLATE).render(
         title=title, subtitle=subtitle, sections=sections, source=source
     )
-
-
-def with_family_labels(results: pd.DataFrame) -> pd.DataFrame:
-    """``results`` with every empty family (a problem file's problem that names none)
-    written as :data:`~ikbench.bench.report.family_sections.NO_FAMILY`, as the per-family
-    sections already name it, so that every table of the report does (the verdict showed an
-    empty cell); the frame itself when no family is empty."""
-    if "family" not in results.columns:
-        return results
-    family = results["family"]
-    unnamed = family.isna() | (family.astype(str).str.strip() == "")
-    if not unnamed.any():
-        return results
-    labelled = results.copy()
-    labelled["family"] = labelled["family"].astype(object)
-    labelled.loc[unnamed, "family"] = family_sections.NO_FAMILY
-    return labelled
 
 
 def render_report(

@@ -13,6 +13,23 @@ from ikbench.bench.report.stats import rate
 
 SGM_SHIFT_S = 1e-3  # shift of the shifted geometric mean of wall time, in seconds (1 ms)
 GROUP_KEYS = ("family", "robot", "method", "method_label")
+NO_FAMILY = "(no family)"  # the family of a problem file's problem that names none
+
+
+def with_family_labels(results: pd.DataFrame) -> pd.DataFrame:
+    """``results`` with every empty family (a problem file's problem that names none)
+    written as :data:`NO_FAMILY`, so that every table of the report names it alike (the
+    verdict showed an empty cell); the frame itself when no family is empty."""
+    if "family" not in results.columns:
+        return results
+    family = results["family"]
+    unnamed = family.isna() | (family.astype(str).str.strip() == "")
+    if not unnamed.any():
+        return results
+    labelled = results.copy()
+    labelled["family"] = labelled["family"].astype(object)
+    labelled.loc[unnamed, "family"] = NO_FAMILY
+    return labelled
 
 
 def level_indices(frame: pd.DataFrame, prefix: str = "pos_err_mm_l") -> list[int]:
@@ -49,7 +66,7 @@ def coverage_matrix(results: pd.DataFrame) -> pd.DataFrame:
     """
     if results.empty:
         return pd.DataFrame()
-    family = results["family"].fillna("(no family)").astype(str).replace("", "(no family)")
+    family = with_family_labels(results)["family"].astype(str)
     frame = pd.DataFrame(
         {
             "method": results["method_label"].astype(str),

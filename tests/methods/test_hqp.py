@@ -71,6 +71,7 @@ def test_a_configuration_beyond_limits_by_more_than_max_step_has_a_feasible_step
         conflicting_limited_problem(0.9)
     solve = solve_job(Job(problem, parse_method_spec("hqp:max_step=0.1")))
     assert solve.row["status"] != Status.ERROR, solve.row["message"]
+    assert solve.result.info["qp_fallbacks"] == 0
     assert evaluate(problem, solve.result.q).limit_violation == 0.0
     step = hqp_module.HqpStep(problem, TaskStack(problem), _params(max_step=0.1))
     lo, up = step.bounds(np.full(problem.robot.nq, 0.9))

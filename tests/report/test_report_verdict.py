@@ -313,8 +313,7 @@ def test_a_family_the_native_method_cannot_take_has_no_row_but_a_note():
 
 
 def test_problems_without_a_family_are_named_so_in_the_verdict_too():
-    from ikbench.bench.report.family_sections import NO_FAMILY
-    from ikbench.bench.report.page import with_family_labels
+    from ikbench.bench.report.summary import NO_FAMILY, with_family_labels
 
     rows = _rows(
         {"a": [True] * N, "b": [i < 20 for i in range(N)]}, {"a": [1e-3] * N, "b": [2e-3] * N}
